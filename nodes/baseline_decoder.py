@@ -24,6 +24,7 @@ from sparsemocap.graph.params import ParameterError
 from sparsemocap.nodes.blender import frame_stamps
 from sparsemocap.nodes.feature_extractor import load_node_model
 from sparsemocap.pipeline.messages import SensorWindow, SkeletonPose, pose_messages, stamp_of
+from sparsemocap.pipeline.realtime import settle_gc
 from sparsemocap.motion import fk_positions
 from sparsemocap.pipeline.stages import model_skeleton
 from sparsemocap.pipeline.training import METHODS
@@ -50,6 +51,7 @@ class BaselineDecoder(Node):
         self.first = True
         self.pub = self.create_publisher(SkeletonPose, f"{self.method}/pose", 1000)
         self.create_subscription(SensorWindow, "window", self.on_window, 100)
+        settle_gc()  # the loaded model is never traced by a collection again (full ones took ~100 ms)
 
     def on_window(self, msg) -> None:
         window = np.asarray(msg.data, float).reshape(self.shape)

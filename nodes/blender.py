@@ -24,6 +24,7 @@ import numpy as np
 from sparsemocap.graph.node import Node
 from sparsemocap.nodes.feature_extractor import load_node_model
 from sparsemocap.pipeline.messages import DecodedPaths, SkeletonPose, pose_messages, stamp_of
+from sparsemocap.pipeline.realtime import settle_gc
 from sparsemocap.pipeline.stages import PoseBlender
 
 __all__ = ["BlenderNode", "frame_stamps"]
@@ -45,6 +46,7 @@ class BlenderNode(Node):
         self.take_names = list(model.clips_.take_names)
         self.pub = self.create_publisher(SkeletonPose, "pose", 1000)
         self.create_subscription(DecodedPaths, "paths", self.on_paths, 100)
+        settle_gc()  # the loaded model is never traced by a collection again (full ones took ~100 ms)
 
     def on_paths(self, msg) -> None:
         v = len(msg.weights)

@@ -32,6 +32,7 @@ from sparsemocap.graph.params import ParameterError
 from sparsemocap.graph.qos import qos_profile_latched
 from sparsemocap.nodes.sim_imu import SENSOR_QOS
 from sparsemocap.pipeline.messages import Imu, Observation, SensorWindow, String, header, imu_arrays, stamp_of
+from sparsemocap.pipeline.realtime import settle_gc
 from sparsemocap.pipeline.stages import Observer
 from sparsemocap.pipeline.stream import SiteAligner, WindowStream
 from sparsemocap.sensors.dataset import DEFAULT_CUTOFF_HZ
@@ -88,6 +89,7 @@ class FeatureExtractor(Node):
         self.status_pub.publish(String(data="waiting for " + ", ".join(self.sites)))
         for s in self.sites:
             self.create_subscription(Imu, f"{s}/{imu_topic}", lambda msg, s=s: self.on_imu(s, msg), SENSOR_QOS)
+        settle_gc()  # the loaded model is never traced by a collection again (full ones took ~100 ms)
 
     def on_imu(self, site: str, msg) -> None:
         accel, gyro = imu_arrays(msg)

@@ -29,6 +29,7 @@ from sparsemocap.graph.qos import qos_profile_latched
 from sparsemocap.nodes.sim_imu import SENSOR_QOS
 from sparsemocap.pipeline import sim
 from sparsemocap.pipeline.messages import Header, Imu, SkeletonPose, pose_messages, stamp_of
+from sparsemocap.pipeline.realtime import settle_gc
 
 __all__ = ["GroundTruth"]
 
@@ -55,6 +56,7 @@ class GroundTruth(Node):
         self.pub = self.create_publisher(SkeletonPose, "truth/pose", 1000)
         self.create_subscription(Header, "sim/start", self.on_start, qos_profile_latched)
         self.create_subscription(Imu, follow, self.on_sample, SENSOR_QOS)
+        settle_gc()  # the trial's frames are never traced by a collection again
 
     def on_start(self, msg) -> None:
         if self.start_ns is None:

@@ -18,6 +18,7 @@ from __future__ import annotations
 from sparsemocap.graph.node import Node
 from sparsemocap.nodes.feature_extractor import load_node_model
 from sparsemocap.pipeline.messages import DecodedPaths, Observation, header, stamp_of
+from sparsemocap.pipeline.realtime import settle_gc
 from sparsemocap.pipeline.stages import PathDecoder
 
 __all__ = ["HmmDecoder"]
@@ -29,6 +30,7 @@ class HmmDecoder(Node):
         self.decoder = PathDecoder(load_node_model(self))
         self.pub = self.create_publisher(DecodedPaths, "paths", 100)
         self.create_subscription(Observation, "observation", self.on_observation, 100)
+        settle_gc()  # the loaded model is never traced by a collection again (full ones took ~100 ms)
 
     def on_observation(self, msg) -> None:
         d = self.decoder.step(msg.cluster, msg.cluster_scores, msg.features, msg.limb_variation)

@@ -33,6 +33,11 @@ wait_for_topics : list of str, default []
 wait_timeout_s : float, default 120
     Start anyway (with a warning) after this long.
 
+Timing: each sample is published when the wall clock reaches its due time, computed from
+the start (absolute deadlines, so there is no drift), by a precise wait instead of a
+polling timer (:func:`sparsemocap.pipeline.realtime.sleep_until_ns`); a sample whose
+time has passed while the process was not running goes out at once, stamp unchanged.
+
 Topics: publishes ``<site>/imu`` (sensor_msgs/Imu, stamp = sensor time) and the latched
 ``sim/start`` (std_msgs/Header: stamp = the trial's time 0, frame_id = trial), which the
 ground-truth player aligns to.
@@ -40,6 +45,7 @@ ground-truth player aligns to.
 
 from __future__ import annotations
 
+import math
 import time
 
 from sparsemocap.graph.node import Node
@@ -48,6 +54,7 @@ from sparsemocap.graph.qos import QoSProfile, qos_profile_latched
 from sparsemocap.pipeline import sim
 from sparsemocap.pipeline.messages import Header, header, imu_message
 from sparsemocap.pipeline.params import names_list
+from sparsemocap.pipeline.realtime import settle_gc, sleep_until_ns
 from sparsemocap.sensors.sites import DEFAULT_SITES
 
 __all__ = ["SimImu", "SENSOR_QOS"]
@@ -86,7 +93,13 @@ class SimImu(Node):
             motion = sim.hold_after(motion, motion.n_frames / motion.fps, duration)
         self.samples = sim.device_samples(motion, [by_name[n] for n in names], seed=seed, noise=noise)
         self.sites = list(names)
-        self.order = sim.merged_order(self.samples, self.sites)
+        order = sim.merged_order(self.samples, self.sites)
+        # the whole schedule precomputed: times (s), sites and plain-float payloads per sample
+        self._times = [t for t, _, _ in order]
+        self._site = [s for _, s, _ in order]
+        self._accel = [tuple(float(v) for v in self.samples[s].accel[i]) for _, s, i in order]
+        self._gyro = [tuple(float(v) for v in self.samples[s].gyro[i]) for _, s, i in order]
+        self.n_samples = len(order)
         self.length_s = motion.n_frames / motion.fps
         self.pubs = {s: self.create_publisher(type(imu_message(0, s, [0] * 3, [0] * 3)), f"{s}/imu", SENSOR_QOS)
                      for s in self.sites}
@@ -94,29 +107,34 @@ class SimImu(Node):
         self.wait_for = [self.resolve_topic_name(t) for t in wait_for if t] + [p.topic for p in self.pubs.values()]
         self.t0_ns: int | None = None
         self.created = time.monotonic()
+        self._next_check = 0.0
+        self.done = False
         self.i = 0
         self.lap = 0
-        self.get_logger().info("trial %s: %d samples from %d sites over %.2f s, %s", self.trial, len(self.order),
+        self.get_logger().info("trial %s: %d samples from %d sites over %.2f s, %s", self.trial, self.n_samples,
                                len(self.sites), self.length_s,
                                "lock-step" if self.rate_factor == 0 else f"x{self.rate_factor:g} speed")
-        self.timer = self.create_timer(0.002, self.tick)
+        settle_gc()
 
     def _stamp(self, t: float) -> int:
         return self.t0_ns + int(round((t + self.lap * self.length_s) * 1e9))
 
+    def _due_ns(self, k: int) -> int:
+        """Wall-clock time, ns, at which sample ``k`` of the current lap is published (never before its stamp)."""
+        return self.t0_ns + math.ceil(((self._times[k] + self.lap * self.length_s) / self.rate_factor) * 1e9)
+
     def _publish(self, k: int) -> None:
-        t, s, i = self.order[k]
-        smp = self.samples[s]
-        self.pubs[s].publish(imu_message(self._stamp(t), s, smp.accel[i], smp.gyro[i]))
+        s = self._site[k]
+        self.pubs[s].publish(imu_message(self._stamp(self._times[k]), s, self._accel[k], self._gyro[k]))
 
     def _end_of_trial(self) -> bool:
-        if self.i < len(self.order):
+        if self.i < self.n_samples:
             return False
         if self.loop:
             self.i, self.lap = 0, self.lap + 1
             return False
-        self.timer.cancel()
-        self.get_logger().info("trial %s: all %d samples published", self.trial, len(self.order))
+        self.done = True
+        self.get_logger().info("trial %s: all %d samples published", self.trial, self.n_samples)
         if self.exit_when_done:
             self.request_shutdown()
         return True
@@ -128,7 +146,7 @@ class SimImu(Node):
     def _maybe_start(self) -> bool:
         if self.t0_ns is not None:
             return True
-        if time.monotonic() < getattr(self, "_next_check", 0.0):
+        if time.monotonic() < self._next_check:
             return False
         self._next_check = time.monotonic() + 0.1
         waiting = self._unheard()
@@ -142,7 +160,8 @@ class SimImu(Node):
         return True
 
     def tick(self) -> None:
-        if not self._maybe_start():
+        """Publish what is due now (real time) or the next batch (lock-step)."""
+        if self.done or not self._maybe_start():
             return
         if self.rate_factor == 0:
             if time.time_ns() < self.t0_ns:
@@ -160,9 +179,30 @@ class SimImu(Node):
             return
         now = time.time_ns()
         while not self._end_of_trial():
-            t = self.order[self.i][0]
-            due = self.t0_ns + ((t + self.lap * self.length_s) / self.rate_factor) * 1e9
-            if due > now:
+            if self._due_ns(self.i) > now:
                 break
             self._publish(self.i)
             self.i += 1
+
+    def next_wake_ns(self) -> int | None:
+        """When :meth:`tick` next has something to do, ns wall-clock (None: only serve the graph)."""
+        if self.done:
+            return None
+        if self.t0_ns is None:
+            return time.time_ns() + 20_000_000  # waiting for subscribers: ask again soon
+        if self.rate_factor == 0:
+            return max(self.t0_ns, time.time_ns())
+        return self._due_ns(self.i)
+
+    def spin(self) -> None:
+        """Publish on schedule until shut down: wait precisely for each sample's due time, serving the graph."""
+        while not self._shutdown:
+            self.tick()
+            if self._shutdown:
+                return
+            wake = self.next_wake_ns()
+            if wake is None:
+                self.spin_once(0.5)
+            else:
+                self.spin_once(0)  # sockets and heartbeat between samples
+                sleep_until_ns(wake, self.spin_once)

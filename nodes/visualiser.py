@@ -147,6 +147,9 @@ class Visualiser(Node):
 
             self.create_subscription(String, state_topic, self.on_state, qos_profile_latched)
         self.create_timer(1.0 / self.fps, self.on_timer)
+        from sparsemocap.pipeline.realtime import settle_gc
+
+        settle_gc()  # the scene and skeleton are never traced by a collection again (no ~100 ms frame drops)
         self.get_logger().info("showing %s (%s clock)%s", ", ".join(f"{n} <- {t}" for n, t in zip(self.names, topics)),
                                self.sync, f", writing {video}" if video else "")
 

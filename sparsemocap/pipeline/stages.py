@@ -74,7 +74,7 @@ class Observer:
             cluster = int(obs)
         else:
             cluster = int(m.lda_.classes_[int(np.argmin(d))])
-        if m.emission == "clip":
+        if m.emission in ("clip", "feature"):
             z = np.asarray(obs, float)  # exactly what the offline decoder feeds its HMM
         var = limb_variation(np.asarray(gyro_history, float), m.categories_.fps)
         return Observation(cluster, -d, z, var, bool(m.categories_.stopped_at(var)))
@@ -107,7 +107,7 @@ class PathDecoder:
     def emission_input(self, cluster: int, cluster_scores, features):
         """The HMM observation of the model's emission type from the message fields."""
         e = self.model.emission
-        if e == "clip":
+        if e in ("clip", "feature"):
             return np.asarray(features, float)
         if e == "soft":
             return soft_cluster_probabilities(-np.asarray(cluster_scores, float)[None])[0]
