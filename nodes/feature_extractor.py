@@ -106,7 +106,8 @@ class FeatureExtractor(Node):
             live = [s for s in self.sites if s not in w.missing]
             self.obs_pub.publish(Observation(header=header(w.stamp_ns), cluster=o.cluster,
                                              cluster_scores=o.cluster_scores, features=o.features, sites=live,
-                                             limb_variation=o.limb_variation, still=o.still))
+                                             limb_variation=o.limb_variation, still=o.still,
+                                             sensed_dheading=o.sensed_dheading))
             self.win_pub.publish(SensorWindow(header=header(w.stamp_ns), index=w.index, frames=len(w.data),
                                               rate=self.rate, sites=list(self.sites), data=w.data.ravel(),
                                               missing=list(w.missing)))

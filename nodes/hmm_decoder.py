@@ -36,4 +36,5 @@ class HmmDecoder(Node):
         d = self.decoder.step(msg.cluster, msg.cluster_scores, msg.features, msg.limb_variation)
         self.pub.publish(DecodedPaths(header=header(stamp_of(msg)), window=d.path_states.shape[1],
                                       path_states=d.path_states.ravel(), probabilities=d.log_scores,
-                                      weights=d.weights, category=d.category, stopped=d.stopped))
+                                      weights=d.weights, category=d.category, stopped=d.stopped,
+                                      sensed_dheading=msg.sensed_dheading))

@@ -7,3 +7,4 @@ float64[] probabilities     # per-path log probability, n_paths
 float64[] weights           # per-path blending weight (sum 1), n_paths
 string category             # motion category of the best path, e.g. "walk"
 bool stopped                # true when the decoder judged the subject to be still
+float64[] sensed_dheading   # the observation's gyro-sensed heading changes, passed on to the blender, rad

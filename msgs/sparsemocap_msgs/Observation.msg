@@ -7,3 +7,4 @@ float64[] features          # projected (PCA/LDA) feature vector, dimensionless
 string[] sites              # sensor sites that contributed, in feature order
 float64[] limb_variation    # per site: RMS orientation change per frame over the recent frames, rad (eq. 24)
 bool still                  # true when every site is below the stillness threshold
+float64[] sensed_dheading   # gyro-sensed heading change into each frame of the window, rad (empty unless the model tracks heading from the gyros)

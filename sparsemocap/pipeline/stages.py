@@ -41,6 +41,9 @@ class Observation:
         RMS orientation change per frame per site over the recent gyro, rad (eq. 24).
     still : bool
         Every site below its stop level.
+    sensed_dheading : ndarray of shape (D,) or (0,)
+        Gyro-sensed heading change into each window frame, rad, for the blender's
+        complementary filter (``heading_source="gyro"``); empty otherwise.
     """
 
     cluster: int
@@ -48,6 +51,7 @@ class Observation:
     features: np.ndarray
     limb_variation: np.ndarray
     still: bool
+    sensed_dheading: np.ndarray
 
 
 def category_names(model) -> list[str]:
@@ -59,6 +63,8 @@ class Observer:
 
     def __init__(self, model):
         self.model = model
+        self.heading = model.heading_tracker()  # None unless the model tracks heading from the gyros
+        self._started = False
 
     def observe(self, window: np.ndarray, gyro_history: np.ndarray) -> Observation:
         """``window`` (D, W, 6) filtered sensors; ``gyro_history`` (h, W, 3) rad/s."""
@@ -66,6 +72,10 @@ class Observer:
         window = np.asarray(window, float)
         if window.shape != m.pca_.window_shape_:
             raise ValueError(f"window has shape {window.shape}, the model expects {m.pca_.window_shape_}")
+        # as ReconstructionDecoder.push: the tracker sees each frame once (all D of the first window)
+        new = len(window) if not self._started else m.hop_
+        self._started = True
+        sensed = np.zeros(0) if self.heading is None else np.asarray(self.heading.dheading(window, new), float)
         feats = m.pca_.transform(window[None])
         z = m.lda_.transform(feats)[0]
         d = m.lda_.distances(feats)[0]
@@ -77,7 +87,7 @@ class Observer:
         if m.emission in ("clip", "feature"):
             z = np.asarray(obs, float)  # exactly what the offline decoder feeds its HMM
         var = limb_variation(np.asarray(gyro_history, float), m.categories_.fps)
-        return Observation(cluster, -d, z, var, bool(m.categories_.stopped_at(var)))
+        return Observation(cluster, -d, z, var, bool(m.categories_.stopped_at(var)), sensed)
 
 
 @dataclass
@@ -138,8 +148,11 @@ class PoseBlender:
         self.blender.reset()
         self._first = True
 
-    def step(self, states, weights, stopped: bool, prefix: bool = True):
+    def step(self, states, weights, stopped: bool, prefix: bool = True, sensed_dheading=None):
         """Returns rotations (k, J, 4), root translation (k, 3) m, positions (k, J, 3) m.
+
+        ``sensed_dheading``: the observation's gyro-sensed heading changes (D,), rad, or
+        None / empty when the model does not track heading from the gyros.
 
         ``prefix``: on this blender's first call, also play the first window's earlier
         frames (as offline). The blender node passes "the decoder's first step", so a
@@ -148,8 +161,9 @@ class PoseBlender:
         if stopped and not self._first:
             rot, root = self.blender.hold()
         else:
+            sensed = None if sensed_dheading is None or len(sensed_dheading) == 0 else np.asarray(sensed_dheading, float)
             rot, root = self.blender.step(np.asarray(states), np.asarray(weights, float),
-                                          prefix=self._first and prefix)
+                                          prefix=self._first and prefix, sensed_dheading=sensed)
         self._first = False
         return rot, root, self.positions(rot, root)
 

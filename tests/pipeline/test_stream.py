@@ -101,14 +101,27 @@ def test_a_late_site_is_reported_and_the_clock_does_not_shift():
     assert stamps[-1] > st[keep][-1] + 0.25e9
 
 
-@pytest.mark.parametrize("heading_tau", [None, 1.0])
-def test_stages_chain_equals_model_reconstruct(models, heading_tau):
+# the feature emission with one window of history and the heading pulled toward the gyro-sensed
+# heading: the observation carries the sensed heading changes through the decoder to the blender
+FEATURE_GYRO = {"emission": "feature", "start": "uniform", "threshold": 0.5, "feature_history": 1,
+                "heading_tau": 0.25, "heading_source": "gyro"}
+
+
+@pytest.mark.parametrize("variant", ["thesis", "heading_tau", "feature-gyro"])
+def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, variant):
     """The three graph stages, one window at a time, give exactly the offline decoder's poses."""
     from sparsemocap.model import load_model
+    from sparsemocap.pipeline.training import train_models
 
-    model = load_model(models / "ours.smc")
-    if heading_tau is not None:
-        model.set_params(heading_tau=heading_tau)  # the blender variant that holds the heading
+    if variant == "feature-gyro":
+        paths = train_models(("02_01",), seed=1, methods=(), model_params=FEATURE_GYRO, cache=tmp_path,
+                             data_root=shared_data, log=lambda msg: None)
+        model = load_model(paths["ours"])
+        assert model.heading_tracker() is not None
+    else:
+        model = load_model(models / "ours.smc")
+    if variant == "heading_tau":
+        model.set_params(heading_tau=1.0)  # the blender variant that holds the heading
     m = sim.load_trial("02_02")
     samples = sim.device_samples(m, seed=2)
     sites = list(samples)
@@ -124,7 +137,7 @@ def test_stages_chain_equals_model_reconstruct(models, heading_tau):
         for w in ([] if f is None else ws.push(f)):
             o = obs.observe(w.data, w.gyro_history)
             d = dec.step(o.cluster, o.cluster_scores, o.features, o.limb_variation)
-            r, root, pos = bl.step(d.path_states[:, -1], d.weights, d.stopped)
+            r, root, pos = bl.step(d.path_states[:, -1], d.weights, d.stopped, sensed_dheading=o.sensed_dheading)
             R.append(r)
             P.append(root)
     R, P = np.concatenate(R), np.concatenate(P)
