@@ -13,8 +13,8 @@ frames: null               # only the first N mocap frames of each trial (quick 
 methods: [ours, knn, pca, lda, polynomial]
 
 # sparsemocap.model.ReconstructionModel parameters (thesis §5 values). The held-out evaluation
-# (docs/results.md) chose, on training data, emission: clip, start: uniform, n_clusters: 30 and
-# mostly threshold: 0.5 instead.
+# (docs/results.md) chose, on training data, emission: feature, start: uniform, feature_scale 0.25-1,
+# mostly threshold: 0.5 instead. (The live graph's stages need `feature` handled like `clip` first.)
 model:
   length: 10               # D, frames per clip
   n_clusters: 10           # M
@@ -22,7 +22,7 @@ model:
   window: 3                # m, Viterbi window
   n_paths: 3               # v, paths kept for blending
   p_threshold: 0.2
-  emission: hard           # hard (thesis eq. 17) | soft | clip
+  emission: hard           # hard (thesis eq. 17) | soft | clip | feature (weighted-PCA space; see docs/results.md)
   start: first             # first (thesis eq. 18) | uniform
 
 baselines:

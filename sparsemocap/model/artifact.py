@@ -2,7 +2,7 @@
 
 Layout::
 
-    meta.json          {"format": "sparsemocap-model", "version": 1, "model": <tree>,
+    meta.json          {"format": "sparsemocap-model", "version": 2, "model": <tree>,
                         "provenance": {...}, "created": "...", "library": "..."}
     arrays/<key>.npy   every array of the tree, loaded with allow_pickle=False
 
@@ -10,6 +10,12 @@ The tree encodes an estimator as its class name, its ``get_params()`` and its
 fitted attributes (names ending in ``_``); arrays, CSR matrices, :class:`Clips`
 and nested estimators are encoded recursively. Only the classes in
 ``_REGISTRY`` can be built on load.
+
+Versions: 2 adds :class:`~sparsemocap.model.category.FeatureCategoryVote` and
+the ``"feature"`` emission's state (``ClipHMM.templates_``, ``sigma_``,
+``feature_means_``); a version-1 file holds a subset of that and still loads
+(parameters it lacks take their defaults). Older code refuses a version-2 file
+by its version instead of failing on an unknown class.
 """
 
 from __future__ import annotations
@@ -29,13 +35,14 @@ from .clips import Clips
 __all__ = ["save_model", "load_model", "ArtifactError", "FORMAT", "VERSION"]
 
 FORMAT = "sparsemocap-model"
-VERSION = 1
+VERSION = 2
+READABLE_VERSIONS = (1, 2)
 
 _REGISTRY = {
     cls.__name__: cls
     for cls in (
         reduce.SensorPCA, cluster.ClipKMeans, cluster.ClusterLDA, graph.ActionGraph, hmm.ClipHMM,
-        category.CategoryDetector, pipeline.ReconstructionModel, baselines.KNNBaseline,
+        category.CategoryDetector, category.FeatureCategoryVote, pipeline.ReconstructionModel, baselines.KNNBaseline,
         baselines.PCABaseline, baselines.LDABaseline, baselines.PolynomialBaseline,
     )
 }
@@ -160,8 +167,10 @@ def read_meta(path) -> dict:
         raise ArtifactError(f"{path}: corrupt 'meta.json' ({e})") from None
     if meta.get("format") != FORMAT:
         raise ArtifactError(f"{path}: format {meta.get('format')!r}, expected {FORMAT!r}")
-    if meta.get("version") != VERSION:
-        raise ArtifactError(f"{path}: model format version {meta.get('version')!r}, expected {VERSION} (retrain or convert the model)")
+    if meta.get("version") not in READABLE_VERSIONS:
+        expected = " or ".join(str(v) for v in READABLE_VERSIONS)
+        raise ArtifactError(f"{path}: model format version {meta.get('version')!r}, expected {expected} "
+                            "(retrain or convert the model)")
     for key in ("model", "provenance"):
         if key not in meta:
             raise ArtifactError(f"{path}: 'meta.json' lacks the '{key}' key")

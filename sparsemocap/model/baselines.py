@@ -12,6 +12,13 @@ integrated and never teleports), and has ``decoder()`` / ``reconstruct()`` like
   distance of the window to that clip's window; the minimum wins.
 - :class:`PolynomialBaseline` — pose as a polynomial of the PCA sensor features,
   coefficients by SVD least squares (``numpy.linalg.lstsq``).
+
+Every baseline takes ``heading_tau`` (s, default None = the thesis): the same
+post-processing as ours's blender offers (the played root heading leaks back to
+the start heading with this time constant, see
+:class:`~sparsemocap.model.blend.Blender`), so a gain from it is not credited
+to one method only; likewise ``heading_source="gyro"`` (the leak's target is the
+gyro-sensed heading, :mod:`sparsemocap.model.heading`) and ``heading_sites``.
 """
 
 from __future__ import annotations
@@ -20,10 +27,11 @@ import numpy as np
 from sklearn.preprocessing import PolynomialFeatures
 
 from ..motion import quat
-from ._base import BaseEstimator, Integral, Interval, Real, check_is_fitted
+from ._base import BaseEstimator, Integral, Interval, Real, StrOptions, check_is_fitted
 from .blend import Blender, root_motion
 from .clips import Clips, make_clips
 from .cluster import ClipKMeans, ClusterLDA
+from .heading import YawRateTracker, site_weights
 from .pipeline import run_stream
 from .reduce import SensorPCA
 
@@ -34,20 +42,58 @@ def _clips_of(takes, length, hop) -> Clips:
     return takes if isinstance(takes, Clips) else make_clips(list(takes), length, hop)
 
 
-class _ClipDecoder:
+def _heading_tracker(method) -> YawRateTracker | None:
+    """The gyro heading tracker of a fitted method with ``heading_source="gyro"`` and ``heading_tau``, else None."""
+    if getattr(method, "heading_source", "start") != "gyro" or getattr(method, "heading_tau", None) is None:
+        return None
+    c = method.clips_
+    return YawRateTracker(c.fps, site_weights(c.sensors.shape[2], getattr(method, "heading_sites", "ankles")))
+
+
+class _SensedHeading:
+    """The decoders' shared gyro-heading state: the sensed heading change of each pushed window's frames."""
+
+    def _init_heading(self, method):
+        self.heading = _heading_tracker(method)
+        self._started = False
+
+    def _reset_heading(self):
+        if self.heading is not None:
+            self.heading.reset()
+        self._started = False
+
+    def _sensed(self, window) -> np.ndarray | None:
+        """(D,) rad, or None without a tracker; a window's last hop frames are new after the first."""
+        n_new = len(window) if not self._started else self.method.hop_
+        self._started = True
+        return None if self.heading is None else self.heading.dheading(window, n_new)
+
+
+def _tau_frames(method) -> float | None:
+    """``heading_tau`` (s) in frames of the method's clips, None when unset."""
+    tau = getattr(method, "heading_tau", None)
+    return None if tau is None else tau * method.clips_.fps
+
+
+class _ClipDecoder(_SensedHeading):
     """Stream decoder for a method that picks (clips, weights) per window."""
 
     def __init__(self, method):
         self.method = method
         c = method.clips_
-        self.blender = Blender(c.rotations, c.root_translation, method.hop_, method.transition_frames)
+        self.blender = Blender(c.rotations, c.root_translation, method.hop_, method.transition_frames,
+                               _tau_frames(method))
+        self._init_heading(method)
 
     def reset(self):
         self.blender.reset()
+        self._reset_heading()
 
     def push(self, window, prefix=False):
-        states, weights = self.method.select(np.asarray(window, float)[None])
-        return self.blender.step(states[0], weights[0], prefix=prefix)
+        window = np.asarray(window, float)
+        sensed = self._sensed(window)
+        states, weights = self.method.select(window[None])
+        return self.blender.step(states[0], weights[0], prefix=prefix, sensed_dheading=sensed)
 
     def hold(self, n_frames=None):
         return self.blender.hold(n_frames)
@@ -58,6 +104,9 @@ class _Baseline(BaseEstimator):
         "length": [Interval(Integral, 2, None, closed="left")],
         "hop": [Interval(Integral, 1, None, closed="left"), None],
         "transition_frames": [Interval(Integral, 0, None, closed="left")],
+        "heading_tau": [Interval(Real, 0, None, closed="neither"), None],
+        "heading_source": [StrOptions({"start", "gyro"})],
+        "heading_sites": [StrOptions({"ankles", "wrists", "all"})],
     }
 
     @property
@@ -81,17 +130,21 @@ class KNNBaseline(_Baseline):
     Parameters
     ----------
     k : int, default=5
-    length, hop, transition_frames :
-        As :class:`~sparsemocap.model.pipeline.ReconstructionModel`.
+    length, hop, transition_frames, heading_tau, heading_source, heading_sites :
+        As :class:`~sparsemocap.model.pipeline.ReconstructionModel` (all baselines).
     """
 
     _parameter_constraints = {"k": [Interval(Integral, 1, None, closed="left")], **_Baseline._common}
 
-    def __init__(self, k=5, length=10, hop=None, transition_frames=4):
+    def __init__(self, k=5, length=10, hop=None, transition_frames=4, heading_tau=None, heading_source="start",
+                 heading_sites="ankles"):
         self.k = k
         self.length = length
         self.hop = hop
         self.transition_frames = transition_frames
+        self.heading_tau = heading_tau
+        self.heading_source = heading_source
+        self.heading_sites = heading_sites
 
     def fit(self, takes, y=None):
         self._validate_params()
@@ -130,13 +183,17 @@ class PCABaseline(_Baseline):
         **_Baseline._common,
     }
 
-    def __init__(self, variance=0.99, accel_weight=1.0, gyro_weight=1.0, length=10, hop=None, transition_frames=4):
+    def __init__(self, variance=0.99, accel_weight=1.0, gyro_weight=1.0, length=10, hop=None, transition_frames=4,
+                 heading_tau=None, heading_source="start", heading_sites="ankles"):
         self.variance = variance
         self.accel_weight = accel_weight
         self.gyro_weight = gyro_weight
         self.length = length
         self.hop = hop
         self.transition_frames = transition_frames
+        self.heading_tau = heading_tau
+        self.heading_source = heading_source
+        self.heading_sites = heading_sites
 
     def fit(self, takes, y=None):
         self._validate_params()
@@ -172,8 +229,10 @@ class LDABaseline(PCABaseline):
     }
 
     def __init__(self, n_clusters=10, shrinkage=1e-3, variance=0.99, accel_weight=1.0, gyro_weight=1.0,
-                 length=10, hop=None, transition_frames=4, random_state=0):
-        super().__init__(variance, accel_weight, gyro_weight, length, hop, transition_frames)
+                 length=10, hop=None, transition_frames=4, random_state=0, heading_tau=None, heading_source="start",
+                 heading_sites="ankles"):
+        super().__init__(variance, accel_weight, gyro_weight, length, hop, transition_frames, heading_tau,
+                         heading_source, heading_sites)
         self.n_clusters = n_clusters
         self.shrinkage = shrinkage
         self.random_state = random_state
@@ -192,20 +251,24 @@ class LDABaseline(PCABaseline):
         return np.argmin(d2, axis=1)[:, None], np.ones((len(Z), 1))
 
 
-class _PolyDecoder:
+class _PolyDecoder(_SensedHeading):
     def __init__(self, method):
         self.method = method
         J = method.clips_.rotations.shape[2]
         D = method.length
         # the blender only integrates here; its clip tables are unused
         self.blender = Blender(np.tile(quat.identity((1, D, J)), (1, 1, 1, 1)), np.zeros((1, D, 3)),
-                               method.hop_, method.transition_frames)
+                               method.hop_, method.transition_frames, _tau_frames(method))
+        self._init_heading(method)
 
     def reset(self):
         self.blender.reset()
+        self._reset_heading()
 
     def push(self, window, prefix=False):
-        pose, dh, step, y = self.method.predict_frames(np.asarray(window, float)[None])
+        window = np.asarray(window, float)
+        sensed = self._sensed(window)
+        pose, dh, step, y = self.method.predict_frames(window[None])
         if prefix and self.blender._last is None:
             # the polynomial predicts the played part only: hold its first frame before it
             D, hop = self.method.length, self.method.hop_
@@ -214,7 +277,8 @@ class _PolyDecoder:
             dh = np.concatenate([np.zeros(pad), dh])
             step = np.concatenate([np.zeros((pad, 3)), step])
             y = np.concatenate([np.repeat(y[:1], pad), y])
-        return self.blender.play(pose, dh, step, y, prefix=prefix)
+        return self.blender.play(pose, dh, step, y, prefix=prefix,
+                                 sensed_dheading=None if sensed is None else sensed[len(sensed) - len(dh):])
 
     def hold(self, n_frames=None):
         return self.blender.hold(n_frames)
@@ -228,6 +292,12 @@ class PolynomialBaseline(_Baseline):
     w ≥ 0 hemisphere, renormalised after prediction) and the root's heading
     change, heading-frame step and height; the regressors are the standardised
     PCA features expanded to all monomials up to ``degree``.
+
+    The targets are centred on their training mean before the solve, so the
+    minimum-norm SVD solution (there are more monomials than clips at degree 2)
+    and the ridge term both shrink toward the mean training pose, not toward
+    zero; the predicted root height is kept within the training heights (a
+    regression far outside its data otherwise floats the body above the floor).
 
     Parameters
     ----------
@@ -243,13 +313,17 @@ class PolynomialBaseline(_Baseline):
         **_Baseline._common,
     }
 
-    def __init__(self, degree=2, ridge=0.0, variance=0.99, length=10, hop=None, transition_frames=4):
+    def __init__(self, degree=2, ridge=0.0, variance=0.99, length=10, hop=None, transition_frames=4, heading_tau=None,
+                 heading_source="start", heading_sites="ankles"):
         self.degree = degree
         self.ridge = ridge
         self.variance = variance
         self.length = length
         self.hop = hop
         self.transition_frames = transition_frames
+        self.heading_tau = heading_tau
+        self.heading_source = heading_source
+        self.heading_sites = heading_sites
 
     def _design(self, windows):
         Z = (self.pca_.transform(windows) - self.feature_mean_) / self.feature_scale_
@@ -271,6 +345,9 @@ class PolynomialBaseline(_Baseline):
         rot = np.where(rot[..., :1] < 0, -rot, rot)
         n = len(clips)
         Y = np.concatenate([rot.reshape(n, -1), dh[:, frames], step[:, frames].reshape(n, -1), height[:, frames]], axis=1)
+        self.target_mean_ = Y.mean(axis=0)
+        self.height_range_ = (float(height.min()), float(height.max()))
+        Y = Y - self.target_mean_
         if self.ridge > 0:
             A_ = np.vstack([A, np.sqrt(self.ridge) * np.eye(A.shape[1])])
             Y_ = np.vstack([Y, np.zeros((A.shape[1], Y.shape[1]))])
@@ -283,13 +360,16 @@ class PolynomialBaseline(_Baseline):
     def predict_frames(self, windows):
         """Predicted (pose (f, J, 4), dheading (f,), step (f, 3), height (f,)) of one window."""
         check_is_fitted(self)
-        Y = (self._design(windows) @ self.coef_)[0]
+        # artifacts written before centring have neither attribute: they predict as they were fitted
+        Y = (self._design(windows) @ self.coef_)[0] + getattr(self, "target_mean_", 0.0)
         f, J, _ = self.target_shape_
         k = f * J * 4
         pose = quat.normalize(Y[:k].reshape(f, J, 4) + 1e-12 * np.array([1.0, 0, 0, 0]))
         dh = Y[k : k + f]
         step = Y[k + f : k + 4 * f].reshape(f, 3)
         y = Y[k + 4 * f : k + 5 * f]
+        if hasattr(self, "height_range_"):
+            y = np.clip(y, *self.height_range_)
         return pose, dh, step, y
 
     def decoder(self):

@@ -16,7 +16,11 @@ gyros without a heading reference) cannot pull it back. With ``heading_tau`` the
 integrated heading leaks back to the stream's start heading with that time
 constant (frames): e_t = a·(e_{t−1} + Δh_t), a = exp(−1/τ), e the heading
 relative to the start. Turns faster than τ are played; a sustained turn of rate
-ω settles at an offset of about ω·τ instead of growing without bound.
+ω settles at an offset of about ω·τ instead of growing without bound. Given
+the gyro-sensed heading changes (``step(..., sensed_dheading=...)``,
+:mod:`sparsemocap.model.heading`), the leak's target is the sensed heading
+instead of the start heading: a complementary filter, the clips giving the fast
+part of a turn and the gyros the slow part.
 
 Transitions
 -----------
@@ -40,6 +44,7 @@ from .graph import transition_offset_weights
 __all__ = ["Blender", "root_motion"]
 
 _Y = np.array([0.0, 1.0, 0.0])
+_XZ = np.array([1.0, 0.0, 1.0])  # root displacement is horizontal; height is set absolutely
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
@@ -105,6 +110,8 @@ class Blender:
         self.rest, self.dheading, self.step_xz, self.height = root_motion(self.rotations, np.asarray(root_translation, float))
         self._first_yaw = quat.yaw(self.rotations[:, :, 0])
         self._root_start = np.asarray(root_translation, float)
+        self._decays: dict = {}
+        self._identities: dict = {}
         self.reset()
 
     def reset(self, position=None, heading=None) -> None:
@@ -115,23 +122,25 @@ class Blender:
         self._last = None  # last output local pose (J, 4), root as rest rotation
         self._last_root = None
 
-    def _blend(self, states, weights, frames):
-        """Blended local pose (root as rest) and root motion for clip frames ``frames``."""
+    def _blend(self, states, weights, start: int):
+        """Blended local pose (root as rest) and root motion for clip frames ``start`` … D−1."""
         states = np.asarray(states)
         w = np.asarray(weights, float)
-        R = self.rotations[states][:, frames].copy()  # (p, f, J, 4)
-        R[:, :, 0] = self.rest[states][:, frames]
+        R = self.rotations[states, start:]  # (p, f, J, 4), a fresh copy of only the played frames
+        R[:, :, 0] = self.rest[states, start:]
         if len(states) == 1:
             pose = R[0]
         else:
             pose = quat.weighted_mean(R, w, axis=0)
         wn = w / w.sum()
+        # these (p, D) products keep their original operand layout: matmul's rounding depends on it
+        frames = np.arange(start, self.rotations.shape[1])
         dh = wn @ self.dheading[states][:, frames]
         step = np.einsum("p,pfc->fc", wn, self.step_xz[states][:, frames])
         y = wn @ self.height[states][:, frames]
         return pose, dh, step, y
 
-    def step(self, states, weights, prefix: bool = False):
+    def step(self, states, weights, prefix: bool = False, sensed_dheading=None):
         """Play one observation's frames.
 
         Parameters
@@ -143,6 +152,11 @@ class Blender:
         prefix : bool, default=False
             On the first call, also output the clips' frames before the played
             part (all D frames), so an offline stream covers the first window.
+        sensed_dheading : ndarray of shape (D,), optional
+            Heading change (rad) into each frame of the observation's window
+            sensed by the gyros (:func:`sparsemocap.model.heading.sensed_yaw_rate`
+            / fps); with ``heading_tau`` the played heading leaks toward the
+            sensed heading instead of the start heading (:meth:`_integrate_heading`).
 
         Returns
         -------
@@ -153,12 +167,14 @@ class Blender:
         D = self.rotations.shape[1]
         first = self._last is None
         start = 0 if (first and prefix) else D - self.hop - 1
-        frames = np.arange(start, D)
-        pose, dh, step, y = self._blend(states, weights, frames)
+        pose, dh, step, y = self._blend(states, weights, start)
         best = int(np.asarray(states)[int(np.argmax(weights))])
-        return self.play(pose, dh, step, y, self._root_start[best, start], float(self._first_yaw[best, start]), prefix)
+        sensed = None if sensed_dheading is None else np.asarray(sensed_dheading, float)[start:]
+        return self.play(pose, dh, step, y, self._root_start[best, start], float(self._first_yaw[best, start]), prefix,
+                         sensed)
 
-    def play(self, pose, dheading, step, height, position0=None, heading0=0.0, prefix: bool = False):
+    def play(self, pose, dheading, step, height, position0=None, heading0=0.0, prefix: bool = False,
+             sensed_dheading=None):
         """Emit frames from blended frame data (also used by the polynomial baseline).
 
         Parameters
@@ -176,6 +192,8 @@ class Blender:
         position0, heading0 :
             Root position (m) and heading (rad) at frame 0 on the first call
             (``reset`` values win when given).
+        sensed_dheading : ndarray of shape (f,), optional
+            Gyro-sensed heading change into each frame, rad (see :meth:`step`).
         """
         pose = np.array(pose, dtype=float)
         first = self._last is None
@@ -192,20 +210,23 @@ class Blender:
             # offset from the pose the clips expect before the played frames to the
             # pose shown last: the generated transition, decaying to identity
             offset = quat.mul(self._last, quat.conj(pose[0]))
-            decay = transition_offset_weights(len(pose) - 1, self.transition_frames)
+            decay = self._decay(len(pose) - 1)
             k = int(np.count_nonzero(decay))
             if k:
-                ident = quat.identity((k,) + offset.shape[:-1])
-                w = np.broadcast_to(decay[:k, None], (k,) + offset.shape[:-1])
+                ident = self._identity((k,) + offset.shape[:-1])
+                w = np.broadcast_to(decay[:k, None], ident.shape[:-1])
                 pose[1 : k + 1] = quat.mul(quat.slerp(ident, np.broadcast_to(offset, ident.shape), w), pose[1 : k + 1])
         # integrate: heading_t = heading_{t-1} + dh_t; pos_t = pos_{t-1} + R(heading_{t-1}) step_t
-        f = len(pose)
-        heads = self._integrate_heading(head, np.asarray(dheading, float))
-        moves = quat.rotate(quat.from_axis_angle(_Y, heads[:-1]), step[1:]) * np.array([1.0, 0.0, 1.0])
-        positions = pos + np.concatenate([np.zeros((1, 3)), np.cumsum(moves, axis=0)])
+        heads = self._integrate_heading(head, np.asarray(dheading, float), sensed_dheading)
+        yaw_q = quat.from_axis_angle(_Y, heads)  # elementwise: row t is the heading of frame t
+        moves = quat.rotate(yaw_q[:-1], step[1:]) * _XZ
+        positions = np.empty((len(pose), 3))
+        positions[0] = pos
+        np.cumsum(moves, axis=0, out=positions[1:])
+        positions[1:] += pos
         positions[:, 1] = height
         rot = pose.copy()
-        rot[:, 0] = quat.mul(quat.from_axis_angle(_Y, heads), pose[:, 0])
+        rot[:, 0] = quat.mul(yaw_q, pose[:, 0])
         emit_from = 0 if (first and prefix) else 1
         self._pos, self._heading = positions[-1].copy(), float(heads[-1])
         self._last = pose[-1]
@@ -213,12 +234,47 @@ class Blender:
         self._last_rot = rot[-1]
         return rot[emit_from:], positions[emit_from:]
 
-    def _integrate_heading(self, head: float, dheading: np.ndarray) -> np.ndarray:
-        """Headings (f,) rad from frame 0's ``head`` and the changes ``dheading[1:]``."""
+    def _decay(self, n_frames: int) -> np.ndarray:
+        """Cached :func:`transition_offset_weights` (the same few frame counts every step)."""
+        d = self._decays.get(n_frames)
+        if d is None:
+            d = self._decays[n_frames] = transition_offset_weights(n_frames, self.transition_frames)
+        return d
+
+    def _identity(self, shape: tuple) -> np.ndarray:
+        """Cached identity quaternions of ``shape + (4,)`` (read only)."""
+        q = self._identities.get(shape)
+        if q is None:
+            q = self._identities[shape] = quat.identity(shape)
+            q.flags.writeable = False
+        return q
+
+    def _integrate_heading(self, head: float, dheading: np.ndarray, sensed: np.ndarray | None = None) -> np.ndarray:
+        """Headings (f,) rad from frame 0's ``head`` and the changes ``dheading[1:]``.
+
+        With ``sensed`` (f,) (gyro heading changes, rad) and ``heading_tau``, a
+        complementary filter: the leak's target is the sensed heading
+        s_t = s_{t−1} + sensed_t (from the start heading) instead of the start
+        heading, e_t = a·(e_{t−1} + Δh_t − sensed_t), heading_t = s_t + e_t: the
+        clips give the fast part of the turn, the gyros the slow part.
+        """
         if self.heading_tau is None:
             return head + np.concatenate([[0.0], np.cumsum(dheading[1:])])
         a = np.exp(-1.0 / self.heading_tau)
         ref = self._heading_ref
+        if sensed is not None:
+            sensed = np.asarray(sensed, float)
+            if sensed.shape != dheading.shape:
+                raise ValueError(f"sensed_dheading has shape {sensed.shape}, the played frames' heading changes {dheading.shape}")
+            heads = np.empty(len(dheading))
+            e = _wrap(np.array(head - ref))
+            heads[0] = head
+            for t in range(1, len(dheading)):
+                ref = ref + sensed[t]
+                e = a * (e + dheading[t] - sensed[t])
+                heads[t] = ref + e
+            self._heading_ref = ref
+            return heads
         heads = np.empty(len(dheading))
         e = _wrap(np.array(head - ref))
         heads[0] = head

@@ -15,17 +15,45 @@ each window from the HMM's start distribution (use it with ``start="uniform"``).
 Candidates
 ----------
 For speed, ``candidate_clusters=c`` restricts the states scored for an
-observation to those that have the observed cluster among their c most likely
-clusters (a beam; the others are treated as impossible for that step). With
-``None`` every state is scored and the decode is exact Viterbi.
-``max_candidates=K`` then keeps only the K candidates with the highest emission
-log-likelihood for the observation, which bounds a step's cost by K times the
-in-degree whatever the database size (with the ``"clip"`` emission these are
-the K clips nearest the window in LDA space). With either beam, the graph
-successors of the previous step's v best states are always scored too, so the
-tracked paths can continue. If no candidate
-is reachable from the previous step, the lattice restarts over the candidates
+observation to those that have one of the observation's clusters
+(``hmm.observation_clusters``) among their c most likely clusters (a beam; the
+others are treated as impossible for that step). With ``None`` every state is
+scored and the decode is exact Viterbi. ``max_candidates=K`` then keeps only the
+K candidates with the highest emission log-likelihood for the observation (with
+the ``"clip"`` emission these are the K clips nearest the window in LDA space).
+With either beam, the graph successors of the previous step's v best states are
+always scored too, so the tracked paths can continue. If no candidate is
+reachable from the previous step, the lattice restarts over the candidates
 (``restarts_`` counts it), so the decoder never gets stuck.
+
+Lattice beam
+------------
+``beam_width=B`` and/or ``beam_states=S`` prune the lattice instead of the
+observation: after each step only the states scoring within B (log units) of
+the best, at most the S best, carry their score on (the v kept paths always
+do), and the next step scores exactly their graph successors, relaxing only
+their out-edges (:func:`~sparsemocap.model.hmm.max_product_forward`): O(S ×
+out-degree) per step whatever the database size. This is Viterbi beam search:
+a state is lost only if every good predecessor of its best path was pruned
+(with every finite state kept it is exact, bit for bit). How often either beam
+picks exact Viterbi's best state is measured in ``bench/results/decode.md``: on
+the fitted CMU models the lattice is flat (most states within a few log units of
+the best) and the observation beams miss the paths the transitions prefer over
+the observation's cluster, so a beam is a speed/accuracy trade, not a free
+speed-up. The first step and a restart use the observation's candidates (all
+states without that beam).
+
+Cost of a step
+--------------
+Per observation: the likelihood of the scored states, one gather–add–max over
+their incoming edges (:func:`~sparsemocap.model.hmm.max_product_scores`), and
+the back-pointers (eq. 21) of only the v·(m−1) states the backtrack visits
+(:func:`~sparsemocap.model.hmm.best_predecessors`, from the scores kept for the
+window). The per-cluster candidate lists, their unions and their incoming edges
+are gathered once, so an observation-beam step costs O(candidates × in-degree);
+the exact decode costs O(edges), never O(n²). Recomputing the few back-pointers
+gives the same paths as storing all of them (tests/model/test_decode.py checks
+against brute force).
 """
 
 from __future__ import annotations
@@ -35,7 +63,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .hmm import ClipHMM, max_product_step
+from .hmm import (ClipHMM, _gather_add_max, best_predecessors, csr_row_positions, max_product_forward,
+                  max_product_scores)
 
 __all__ = ["WindowedViterbi", "DecodedPaths", "select_paths"]
 
@@ -98,6 +127,10 @@ def select_paths(log_scores: np.ndarray, p_threshold: float) -> tuple[np.ndarray
 class WindowedViterbi:
     """Incremental top-v windowed Viterbi over a fitted :class:`~sparsemocap.model.hmm.ClipHMM`.
 
+    Generic over the emission: it only calls ``hmm._log_likelihood(observation,
+    states)`` (``states=None``: all) and, with ``candidate_clusters``,
+    ``hmm.observation_clusters(observation)`` and ``hmm.log_emission_``.
+
     Parameters
     ----------
     hmm : ClipHMM
@@ -116,11 +149,30 @@ class WindowedViterbi:
         Beam (module notes); ``None`` scores every state.
     prior : {"carry", "window"}, default="carry"
     max_candidates : int or None, default=None
-        Beam (module notes): at most this many states scored per observation.
+        Beam (module notes): at most this many states (plus the kept paths'
+        successors) scored per observation.
+    beam_width : float or None, default=None
+        Lattice beam (module notes), log units: states scoring more than this
+        below the step's best do not propagate.
+    beam_states : int or None, default=None
+        Lattice beam: at most this many best states propagate.
+
+    Attributes
+    ----------
+    n_steps_ : int
+        Observations pushed since :meth:`reset`.
+    restarts_ : int
+        Steps where no candidate was reachable and the lattice restarted.
+    scored_states_ : int
+        States scored (likelihood and max-product) since :meth:`reset`; divided
+        by ``n_steps_`` the beam's width.
+    scored_edges_ : int
+        Incoming edges relaxed since :meth:`reset`.
     """
 
     def __init__(self, hmm: ClipHMM, window=3, n_paths=3, p_threshold=0.2, category_bonus=0.0,
-                 state_category=None, candidate_clusters=None, prior="carry", max_candidates=None):
+                 state_category=None, candidate_clusters=None, prior="carry", max_candidates=None,
+                 beam_width=None, beam_states=None):
         if window < 1 or n_paths < 1:
             raise ValueError(f"window and n_paths must be >= 1, got window={window}, n_paths={n_paths}")
         if not 0 <= p_threshold <= 1:
@@ -143,6 +195,13 @@ class WindowedViterbi:
         if max_candidates is not None and max_candidates < 1:
             raise ValueError(f"max_candidates must be >= 1 or None, got {max_candidates}")
         self.max_candidates = max_candidates
+        if beam_width is not None and not beam_width >= 0:
+            raise ValueError(f"beam_width must be >= 0 (log units) or None, got {beam_width}")
+        if beam_states is not None and beam_states < 1:
+            raise ValueError(f"beam_states must be >= 1 or None, got {beam_states}")
+        self.beam_width = beam_width
+        self.beam_states = beam_states
+        self._lattice = beam_width is not None or beam_states is not None
         n = hmm.n_states_
         if candidate_clusters is not None:
             c = max(1, min(int(candidate_clusters), hmm.n_clusters_))
@@ -150,81 +209,212 @@ class WindowedViterbi:
             self._cands = [np.flatnonzero((top == k).any(axis=1)) for k in range(hmm.n_clusters_)]
         else:
             self._cands = None
+        self._union: dict = {}  # candidate states of a set of clusters, built on first use
+        self._in_edges: dict = {}  # id(candidate list) -> (list, [(in-edge sources, log α, starts, counts)], order)
+        self._trans_in = hmm.log_trans_in_
+        self._succ_ptr, self._succ_idx = hmm.log_trans_.indptr, hmm.log_trans_.indices
+        self._in_count = np.diff(self._trans_in.indptr)
+        self._out_count = np.diff(self._succ_ptr)
         self._all = np.arange(n)
         self._z = np.full(n, -np.inf)
+        self._scratch = np.full(n, -np.inf)  # dense scores of one past step, for its back-pointers
+        self._member = np.zeros(n, dtype=bool)
+        self._edge_buf = np.empty(self._trans_in.nnz)
         self.reset()
 
     def reset(self) -> None:
         """Forget the stream: the next observation starts from the HMM's start distribution."""
         self._z.fill(-np.inf)
-        self._z_idx = np.zeros(0, dtype=np.int64)
+        self._z_idx = None  # states holding finite scores in _z (None: none)
+        # one entry per lattice step after the first: (previous step's states, their
+        # scores, whether this step restarted) — enough to recompute back-pointers
         self._history: deque = deque(maxlen=max(self.window - 1, 0))
         self._obs: deque = deque(maxlen=self.window)
         self._cats: deque = deque(maxlen=self.window)
         self.n_steps_ = 0
         self.restarts_ = 0
+        self.scored_states_ = 0
+        self.scored_edges_ = 0
         self._prev_top = None
+        self._carried = None  # lattice beam: (states, scores) that propagate to the next step
 
-    def _candidates(self, observation) -> np.ndarray:
+    def _candidates(self, observation) -> np.ndarray | None:
+        """Sorted candidate states of an observation; None for all states."""
         if self._cands is None:
-            return self._all
+            return None
         ks = self.hmm.observation_clusters(observation)
-        if len(ks) == 1:
-            return self._cands[int(ks[0])]
-        return np.unique(np.concatenate([self._cands[int(k)] for k in ks]))
+        key = tuple(sorted({int(k) for k in ks}))
+        cand = self._cands[key[0]] if len(key) == 1 else self._union.get(key)
+        if cand is None:
+            cand = self._union[key] = np.unique(np.concatenate([self._cands[k] for k in key]))
+        if self.max_candidates is None and not self._lattice and id(cand) not in self._in_edges:
+            self._in_edges_of(cand, key)
+        return cand
+
+    def _in_edges_of(self, cand: np.ndarray, key: tuple) -> None:
+        """Gather once the incoming edges of each cluster's candidate list (O(its in-degree) memory).
+
+        A union of disjoint lists (one cluster per state, ``candidate_clusters=1``)
+        reuses its clusters' gathers and a permutation into the union's sorted order;
+        overlapping unions are not gathered (up to M² of them would each hold a
+        share of all edges) and take the generic path.
+        """
+        T = self._trans_in
+        for k in key:
+            lst = self._cands[k]
+            if id(lst) not in self._in_edges:
+                pos, starts, counts = csr_row_positions(T.indptr, lst)
+                self._in_edges[id(lst)] = (lst, [(np.take(T.indices, pos), np.take(T.data, pos), starts, counts)], None)
+        if len(key) > 1:
+            sizes = sum(len(self._cands[k]) for k in key)
+            if sizes == len(cand):  # disjoint
+                order = np.argsort(np.concatenate([self._cands[k] for k in key]), kind="stable")
+                parts = [self._in_edges[id(self._cands[k])][1][0] for k in key]
+                self._in_edges[id(cand)] = (cand, parts, order)
+            else:
+                self._in_edges[id(cand)] = None  # checked once: not gathered
+
+    def _scores_of(self, cand: np.ndarray) -> np.ndarray | None:
+        """:func:`max_product_scores` of a candidate list from its gathered in-edges (None if not gathered)."""
+        pre = self._in_edges.get(id(cand))
+        if pre is None or pre[0] is not cand:
+            return None
+        _, parts, order = pre
+        bests = []
+        for idx, data, starts, counts in parts:
+            bests.append(_gather_add_max(self._z, idx, data, starts, counts))
+        return bests[0] if order is None else np.concatenate(bests)[order]
 
     def _bonus(self, states: np.ndarray, category) -> np.ndarray | float:
         if category is None or not self.category_bonus:
             return 0.0
         return np.where(self.state_category[states] == category, self.category_bonus, 0.0)
 
-    def _step(self, observation, category, first: bool):
-        """One lattice step; updates the sparse score vector and returns (cand, pred)."""
+    def _successors_not_in(self, states: np.ndarray, cand: np.ndarray) -> np.ndarray:
+        """Sorted graph successors of ``states`` that are not in ``cand``."""
+        pos, _, _ = csr_row_positions(self._succ_ptr, states)
+        nb = self._succ_idx[pos]
+        member = self._member
+        member[cand] = True
+        new = nb[~member[nb]]
+        member[cand] = False
+        return np.unique(new)
+
+    def _observation_candidates(self, observation):
+        """States the observation's beam scores (all without one), their log-likelihoods, and all states' (or None)."""
         hmm = self.hmm
         cand = self._candidates(observation)
-        ll = hmm._log_likelihood(observation, cand)
+        ll_all = None
+        if cand is None:
+            cand = self._all
+            ll = ll_all = hmm._log_likelihood(observation, None)
+        else:
+            ll = hmm._log_likelihood(observation, cand)
         K = self.max_candidates
         if K is not None and len(cand) > K:
             keep = np.sort(np.argpartition(-ll, K - 1)[:K])
             cand, ll = cand[keep], ll[keep]
-        if self._cands is not None or K is not None:
-            # a beam must let the kept paths continue: add their successors in the graph
-            if not first and self._prev_top is not None and len(self._prev_top):
-                ip, ix = hmm.log_trans_.indptr, hmm.log_trans_.indices
-                nb = np.concatenate([ix[ip[r] : ip[r + 1]] for r in self._prev_top])
-                extra = np.setdiff1d(nb, cand, assume_unique=False)
+        return cand, ll, ll_all
+
+    def _prune(self, z_c: np.ndarray) -> np.ndarray:
+        """Lattice beam: which of this step's states carry their score to the next step (bool mask)."""
+        keep = np.isfinite(z_c) if self.beam_width is None else z_c >= -self.beam_width  # the best is 0
+        K = self.beam_states
+        if K is not None and len(z_c) > K:
+            kth = np.partition(z_c, len(z_c) - K)[len(z_c) - K]
+            keep &= z_c >= kth
+        v = min(self.n_paths, len(z_c))
+        vth = np.partition(z_c, len(z_c) - v)[len(z_c) - v]
+        return keep | ((z_c >= vth) & np.isfinite(z_c))  # the v kept paths always continue
+
+    def _step(self, observation, category, first: bool):
+        """One lattice step.
+
+        Returns (states scored, their scores, restarted, (states, scores) carried to the next step).
+        """
+        hmm = self.hmm
+        lattice = self._lattice and not first
+        if lattice:
+            src, zsrc = self._carried
+            cand, best = max_product_forward(src, zsrc, hmm.log_trans_, self._scratch)
+            self.scored_edges_ += int(self._out_count[src].sum())
+            ll = hmm._log_likelihood(observation, cand) if len(cand) else np.zeros(0)
+        else:
+            cand, ll, ll_all = self._observation_candidates(observation)
+            # a candidate list of one cluster has its incoming edges gathered once (_in_edges_of)
+            base, extra, order = cand, None, None
+            if (self._cands is not None or self.max_candidates is not None) and not first \
+                    and self._prev_top is not None and len(self._prev_top):
+                # a beam must let the kept paths continue: add their successors in the graph
+                extra = self._successors_not_in(self._prev_top, cand)
                 if len(extra):
-                    cand = np.union1d(cand, extra)
-                    ll = hmm._log_likelihood(observation, cand)
+                    ll_x = ll_all[extra] if ll_all is not None else hmm._log_likelihood(observation, extra)
+                    merged = np.concatenate([cand, extra])
+                    order = np.argsort(merged, kind="stable")
+                    cand, ll = merged[order], np.concatenate([ll, ll_x])[order]
+        self.scored_states_ += len(cand)
         if not np.any(np.isfinite(ll)):
             ll = np.zeros(len(cand))  # an observation no candidate can emit carries no information
         ll = ll + self._bonus(cand, category)
+        restarted = first
         if first:
             z_c = hmm.log_start_[cand] + ll
-            pred = np.full(len(cand), -1, dtype=np.int64)
+        elif lattice:
+            z_c = best + ll
         else:
-            best, pred = max_product_step(self._z, hmm.log_trans_in_, cand)
+            every = cand is self._all
+            best = None if every else self._scores_of(base)
+            if best is not None:
+                # the successors added to the gathered list: scored apart, merged in sorted order
+                if order is not None:
+                    best = np.concatenate([best, max_product_scores(self._z, self._trans_in, extra)])[order]
+            else:
+                best = max_product_scores(self._z, self._trans_in, None if every else cand,
+                                          out=self._edge_buf if every else None)
+            self.scored_edges_ += len(self._edge_buf) if every else int(self._in_count[cand].sum())
             z_c = best + ll
         if not np.any(np.isfinite(z_c)):
             # nothing reachable (or the start state is no candidate): restart here
             if not first or hmm.start == "first":
                 self.restarts_ += 1
+            if lattice:  # over the observation's own candidates, not the unreachable successors
+                cand, ll, _ = self._observation_candidates(observation)
+                self.scored_states_ += len(cand)
+                if not np.any(np.isfinite(ll)):
+                    ll = np.zeros(len(cand))
+                ll = ll + self._bonus(cand, category)
             z_c = ll.copy()
-            pred = np.full(len(cand), -1, dtype=np.int64)
+            restarted = True
         z_c = z_c - np.max(z_c)
-        self._z[self._z_idx] = -np.inf
-        self._z[cand] = z_c
+        if self._lattice:
+            keep = self._prune(z_c)
+            self._carried = (cand[keep], z_c[keep])
+            return cand, z_c, restarted, self._carried
+        if cand is self._all:
+            self._z[:] = z_c
+        else:
+            if self._z_idx is self._all:
+                self._z.fill(-np.inf)
+            elif self._z_idx is not None:
+                self._z[self._z_idx] = -np.inf
+            self._z[cand] = z_c
         self._z_idx = cand
-        return cand, pred, z_c
+        return cand, z_c, restarted, (cand, z_c)
+
+    def _clear(self) -> None:
+        self._z.fill(-np.inf)
+        self._z_idx = None
+        self._history.clear()
 
     def push(self, observation, category=None) -> DecodedPaths:
         """Add one observation and decode the window.
 
         Parameters
         ----------
-        observation : int or ndarray of shape (M,) or (r,)
-            Cluster id (hard emissions), p(k | window) (soft) or the window's LDA
-            projection (clip), as ``ReconstructionModel.observe`` gives.
+        observation : int or ndarray
+            Cluster id (hard emissions), p(k | window) (soft), the window's LDA
+            projection (clip) or what the HMM's emission takes, as
+            ``ReconstructionModel.observe`` gives.
         category : int, optional
             Category index whose states get ``category_bonus`` this step.
         """
@@ -232,38 +422,52 @@ class WindowedViterbi:
         self._cats.append(category)
         if self.prior == "window":
             self._prev_top = None
-            self._z.fill(-np.inf)
-            self._z_idx = np.zeros(0, dtype=np.int64)
-            self._history.clear()
+            self._clear()
             for t, (o, c) in enumerate(zip(self._obs, self._cats)):
-                cand, pred, z_c = self._step(o, c, first=(t == 0))
+                cand, z_c, restarted, carried = self._step(o, c, first=(t == 0))
                 if t > 0:
-                    self._history.append((prev_cand, pred))
-                prev_cand = cand
+                    self._history.append((*prev, restarted))
+                prev = carried
         else:
-            cand, pred, z_c = self._step(observation, category, first=(self.n_steps_ == 0))
+            cand, z_c, restarted, carried = self._step(observation, category, first=(self.n_steps_ == 0))
             if self.n_steps_ > 0:
-                self._history.append((self._prev_cand, pred))
-            self._prev_cand = cand
+                self._history.append((*self._prev_carried, restarted))
+            self._prev_carried = carried
         self.n_steps_ += 1
         v = min(self.n_paths, int(np.isfinite(z_c).sum()))
         top = np.argpartition(-z_c, v - 1)[:v] if v < len(z_c) else np.arange(len(z_c))
         top = top[np.argsort(-z_c[top], kind="stable")][:v]
         final = cand[top]
         self._prev_top = final if self.prior == "carry" else None
-        hist = list(self._history)
-        paths = np.empty((len(final), len(hist) + 1), dtype=np.int64)
-        paths[:, -1] = final
-        # walk back: hist[s] = (candidates of step s, pointers of step s+1 aligned
-        # with that step's candidates); a restart leaves no pointer, and the path
-        # then repeats its oldest known state.
-        pos, alive = top, np.ones(len(final), dtype=bool)
-        for s in range(len(hist) - 1, -1, -1):
-            prev_cand, pred_s = hist[s]
-            p = pred_s[pos]
-            alive &= p >= 0
-            paths[:, s] = np.where(alive, p, paths[:, s + 1])
-            pos = np.minimum(np.searchsorted(prev_cand, paths[:, s]), len(prev_cand) - 1)
+        paths = self._backtrack(final)
         scores = z_c[top]
         keep, d = select_paths(scores, self.p_threshold)
         return DecodedPaths(paths[keep], d, d.copy(), scores[keep])
+
+    def _backtrack(self, final: np.ndarray) -> np.ndarray:
+        """Paths (v, m') ending in ``final``, oldest first.
+
+        Back-pointers (eq. 21) are recomputed from the kept scores of each past
+        step for the visited states only; a restart leaves no pointer, and the
+        path then repeats its oldest known state.
+        """
+        hist = list(self._history)
+        paths = np.empty((len(final), len(hist) + 1), dtype=np.int64)
+        paths[:, -1] = final
+        alive = np.ones(len(final), dtype=bool)
+        z = self._scratch
+        for s in range(len(hist) - 1, -1, -1):
+            prev_cand, prev_z, restarted = hist[s]
+            if restarted:
+                alive[:] = False
+                paths[:, s] = paths[:, s + 1]
+                continue
+            if prev_cand is self._all:  # scores of every state: already dense
+                p = best_predecessors(prev_z, self._trans_in, paths[:, s + 1])
+            else:
+                z[prev_cand] = prev_z
+                p = best_predecessors(z, self._trans_in, paths[:, s + 1])
+                z[prev_cand] = -np.inf
+            alive &= p >= 0
+            paths[:, s] = np.where(alive, p, paths[:, s + 1])
+        return paths

@@ -10,9 +10,11 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from ._base import BaseEstimator, Interval, Real, StrOptions, check_is_fitted
+from ._base import BaseEstimator, Integral, Interval, Real, StrOptions, check_is_fitted
 
-__all__ = ["ClipHMM", "viterbi_topk", "max_product_step", "soft_cluster_probabilities", "check_rows_sum_to_one"]
+__all__ = ["ClipHMM", "viterbi_topk", "max_product_step", "max_product_scores", "max_product_forward",
+           "best_predecessors", "csr_row_positions", "soft_cluster_probabilities", "check_rows_sum_to_one",
+           "median_nn_distance", "feature_log_likelihood"]
 
 NEG_INF = -np.inf
 
@@ -38,6 +40,180 @@ def _segment_argmax(vals: np.ndarray, starts: np.ndarray, counts: np.ndarray) ->
     return best, arg
 
 
+def _segment_max(vals: np.ndarray, starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Max of each consecutive segment of ``vals`` (as :func:`_segment_argmax`, without the argmax)."""
+    if len(vals) and counts.all():
+        return np.maximum.reduceat(vals, starts)
+    best = np.full(len(counts), NEG_INF)
+    nz = counts > 0
+    if len(vals) and nz.any():
+        best[nz] = np.maximum.reduceat(vals, starts[nz])
+    return best
+
+
+_BLOCK_EDGES = 1 << 16  # edge values per block of _gather_add_max: 512 kB, stays in cache
+
+
+def _gather_add_max(z: np.ndarray, idx: np.ndarray, data: np.ndarray, starts: np.ndarray,
+                    counts: np.ndarray) -> np.ndarray:
+    """Segment maxima of ``z[idx] + data`` (segments ``starts``/``counts``, consecutive, covering the edges).
+
+    Large inputs go in row-aligned blocks of about ``_BLOCK_EDGES`` edges, so the
+    edge values never leave the cache: at 6 M edges this is several times faster
+    than one pass over a 50 MB temporary. Same values (a max does not depend on order).
+    """
+    E = len(idx)
+    if E <= 2 * _BLOCK_EDGES:
+        vals = np.take(z, idx, mode="clip")
+        vals += data
+        return _segment_max(vals, starts, counts)
+    n = len(starts)
+    cuts = np.unique(np.concatenate([[0], np.searchsorted(starts, np.arange(_BLOCK_EDGES, E, _BLOCK_EDGES)), [n]]))
+    ends = np.append(starts[cuts[1:-1]], E)
+    begins = starts[cuts[:-1]]
+    buf = np.empty(int((ends - begins).max()))
+    best = np.empty(n)
+    for a, b, s, e in zip(cuts[:-1].tolist(), cuts[1:].tolist(), begins.tolist(), ends.tolist()):
+        vals = np.take(z, idx[s:e], out=buf[: e - s], mode="clip")  # "clip": with "raise" numpy buffers ``out``
+        vals += data[s:e]
+        best[a:b] = _segment_max(vals, starts[a:b] - s, counts[a:b])
+    return best
+
+
+def csr_row_positions(indptr: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Flat positions of the entries of CSR rows ``rows``, row after row, without a Python loop.
+
+    Parameters
+    ----------
+    indptr : ndarray of shape (n + 1,)
+        CSR row pointers.
+    rows : ndarray of int, shape (t,)
+        Rows in the order wanted (repeats allowed).
+
+    Returns
+    -------
+    pos : ndarray of shape (Σ counts,), int
+        ``indices[pos]`` / ``data[pos]`` are the rows' entries, concatenated.
+    starts : ndarray of shape (t,), int
+        Where each row's entries begin in ``pos``.
+    counts : ndarray of shape (t,), int
+        Entries per row.
+    """
+    rows = np.asarray(rows, dtype=np.int64)
+    first = indptr[rows]
+    counts = indptr[rows + 1] - first
+    starts = np.zeros(len(rows), dtype=np.int64)
+    np.cumsum(counts[:-1], out=starts[1:])
+    pos = np.repeat(first - starts, counts)
+    pos += np.arange(len(pos))
+    return pos, starts, counts
+
+
+def max_product_scores(z_prev: np.ndarray, log_trans_in: sp.csr_matrix, targets: np.ndarray | None = None,
+                       out: np.ndarray | None = None) -> np.ndarray:
+    """``max_x (log α_xj + Z(x))`` for each target state j (eq. 20), without the argmax of eq. 21.
+
+    The decoder's per-step kernel: one gather, one add and one segmented max over
+    the targets' incoming edges. The argmax is only needed for the few states a
+    backtrack visits, which :func:`best_predecessors` gives from the same scores.
+
+    Parameters
+    ----------
+    z_prev, log_trans_in, targets :
+        As :func:`max_product_step`.
+    out : ndarray of shape (nnz,), optional
+        Scratch buffer for the edge values when ``targets`` is None (avoids an
+        allocation per step).
+
+    Returns
+    -------
+    best : ndarray of shape (len(targets),)
+        -inf where no predecessor has a finite score.
+    """
+    indptr, indices, data = log_trans_in.indptr, log_trans_in.indices, log_trans_in.data
+    if targets is None:
+        if len(indices) > 2 * _BLOCK_EDGES:
+            return _gather_add_max(z_prev, indices, data, indptr[:-1], np.diff(indptr))
+        # mode="clip" (CSR indices are in range anyway): with mode="raise" numpy buffers ``out``
+        vals = np.take(z_prev, indices, out=None if out is None else out[: len(indices)], mode="clip")
+        vals += data
+        return _segment_max(vals, indptr[:-1], np.diff(indptr))
+    pos, starts, counts = csr_row_positions(indptr, targets)
+    return _gather_add_max(z_prev, np.take(indices, pos), np.take(data, pos), starts, counts)
+
+
+def max_product_forward(states: np.ndarray, scores: np.ndarray, log_trans: sp.csr_matrix,
+                        scratch: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``max_{x ∈ states} (Z(x) + log α_xj)`` for every successor j of ``states`` (eq. 20, pushed forward).
+
+    The lattice-beam kernel: only the out-edges of the kept states are relaxed,
+    O(kept × out-degree) (plus one O(n) scan for the reached states) whatever the
+    number of edges. With every finite state kept it gives
+    :func:`max_product_scores` on the reachable states, bit for bit (the same
+    sums; a max does not depend on order).
+
+    Parameters
+    ----------
+    states : ndarray of int, shape (k,)
+        States carrying a finite score (others are impossible).
+    scores : ndarray of shape (k,)
+        Their log scores Z(x).
+    log_trans : csr_matrix of shape (n, n)
+        *Outgoing* log transitions: row x holds log α_xj at column j.
+    scratch : ndarray of shape (n,), optional
+        All -inf; used and returned all -inf (saves an O(n) allocation per step).
+
+    Returns
+    -------
+    targets : ndarray of int
+        The successors, sorted, unique.
+    best : ndarray of shape (len(targets),)
+    """
+    pos, _, counts = csr_row_positions(log_trans.indptr, states)
+    tgt = np.take(log_trans.indices, pos)
+    vals = np.repeat(np.asarray(scores, float), counts)
+    vals += np.take(log_trans.data, pos)
+    dense = np.full(log_trans.shape[1], NEG_INF) if scratch is None else scratch
+    np.maximum.at(dense, tgt, vals)
+    targets = np.flatnonzero(dense > NEG_INF)  # finite scores and log α: every successor is reached
+    best = dense[targets]
+    dense[targets] = NEG_INF
+    return targets, best
+
+
+def best_predecessors(z_prev: np.ndarray, log_trans_in: sp.csr_matrix, targets: np.ndarray) -> np.ndarray:
+    """``argmax_x (log α_xj + Z(x))`` for each target state j (eq. 21, U_t(j)).
+
+    Same values and ties (the lowest predecessor index) as :func:`max_product_step`;
+    cost proportional to the targets' in-degree, so a backtrack asks only for the
+    states on its paths.
+
+    Returns
+    -------
+    pred : ndarray of shape (len(targets),), int
+        -1 where no predecessor has a finite score.
+    """
+    indptr, indices, data = log_trans_in.indptr, log_trans_in.indices, log_trans_in.data
+    if len(targets) <= 16:
+        # a backtrack asks for a few states: one short slice each beats a dozen vectorised passes
+        pred = np.full(len(targets), -1, dtype=np.int64)
+        for i, j in enumerate(np.asarray(targets).tolist()):
+            a, b = indptr[j], indptr[j + 1]
+            if a < b:
+                vals = np.take(z_prev, indices[a:b])
+                vals += data[a:b]
+                k = int(np.argmax(vals))  # first maximum: the lowest predecessor index
+                if vals[k] > NEG_INF:
+                    pred[i] = indices[a + k]
+        return pred
+    pos, starts, counts = csr_row_positions(indptr, targets)
+    preds = np.take(indices, pos)
+    vals = np.take(z_prev, preds)
+    vals += np.take(data, pos)
+    best, arg = _segment_argmax(vals, starts, counts)
+    return np.where(np.isfinite(best), preds[np.maximum(arg, 0)] if len(preds) else -1, -1)
+
+
 def max_product_step(z_prev: np.ndarray, log_trans_in: sp.csr_matrix, targets: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``max_x (log α_xj + Z(x))`` and its argmax for each target state j (eqs. 20–21).
 
@@ -49,7 +225,7 @@ def max_product_step(z_prev: np.ndarray, log_trans_in: sp.csr_matrix, targets: n
         *Incoming* log transitions: row j holds log α_xj at column x (the
         transpose of the transition matrix, in CSR).
     targets : ndarray of int, optional
-        Restrict to these states (sorted); all states if omitted.
+        Restrict to these states (any order); all states if omitted.
 
     Returns
     -------
@@ -59,23 +235,14 @@ def max_product_step(z_prev: np.ndarray, log_trans_in: sp.csr_matrix, targets: n
     """
     indptr, indices, data = log_trans_in.indptr, log_trans_in.indices, log_trans_in.data
     if targets is None:
-        starts = indptr[:-1]
-        counts = np.diff(indptr)
-        preds = indices
-        vals = data + z_prev[preds]
-        best, arg = _segment_argmax(vals, starts, counts)
-        pred = np.where(np.isfinite(best), preds[np.maximum(arg, 0)] if len(preds) else -1, -1)
-        return best, pred
+        starts, counts, preds = indptr[:-1], np.diff(indptr), indices
+        vals = np.take(z_prev, preds)
+        vals += data
     else:
-        starts_full = indptr[targets]
-        counts = indptr[targets + 1] - starts_full
-        total = int(counts.sum())
-        starts = np.zeros(len(targets), dtype=np.int64)
-        np.cumsum(counts[:-1], out=starts[1:])
-        # flat positions of every incoming edge of every target, in target order
-        pos = np.arange(total) - np.repeat(starts - starts_full, counts)
-    preds = indices[pos]
-    vals = data[pos] + z_prev[preds]
+        pos, starts, counts = csr_row_positions(indptr, targets)
+        preds = np.take(indices, pos)
+        vals = np.take(z_prev, preds)
+        vals += np.take(data, pos)
     best, arg = _segment_argmax(vals, starts, counts)
     pred = np.where(np.isfinite(best), preds[np.maximum(arg, 0)] if len(preds) else -1, -1)
     return best, pred
@@ -148,6 +315,58 @@ def check_rows_sum_to_one(name: str, P, atol: float = 1e-8) -> None:
         raise ValueError(f"{name} rows must sum to 1 (got row sums of {s[bad[:5]]} at rows {bad[:5]})")
 
 
+def median_nn_distance(X: np.ndarray, max_rows: int = 2000, block: int = 512) -> float:
+    """Median over rows of the Euclidean distance to the nearest *other* row of ``X`` (n, d).
+
+    At most ``max_rows`` evenly spaced rows are queried (against all rows), so the
+    cost stays O(max_rows · n · d) for large databases. Exact duplicates count as
+    distance 0. Returns 0.0 for fewer than two rows.
+    """
+    X = np.asarray(X, float).reshape(len(X), -1)
+    n = len(X)
+    if n < 2:
+        return 0.0
+    q = np.unique(np.linspace(0, n - 1, min(n, max_rows)).astype(np.int64))
+    sq = (X**2).sum(1)
+    nn = np.empty(len(q))
+    for a in range(0, len(q), block):
+        rows = q[a : a + block]
+        d2 = np.maximum(sq[rows, None] + sq[None] - 2.0 * X[rows] @ X.T, 0.0)
+        d2[np.arange(len(rows)), rows] = np.inf  # not itself
+        nn[a : a + block] = np.sqrt(d2.min(axis=1))
+    return float(np.median(nn))
+
+
+def feature_log_likelihood(observation: np.ndarray, templates: np.ndarray, sigma: float) -> np.ndarray:
+    """log β_i(x) = −Σ_l ‖x_l − T_il‖² / (2 σ²) over the observed lags l (the ``"feature"`` emission).
+
+    Parameters
+    ----------
+    observation : ndarray of shape (L, r) or (r,)
+        Stacked window features, lag 0 first; rows holding NaN (lags not observed
+        yet) are left out.
+    templates : ndarray of shape (n, L, r) or (n, r)
+    sigma : float
+        σ, feature units.
+
+    Returns
+    -------
+    ndarray of shape (n,)
+    """
+    x = np.asarray(observation, float)
+    T = np.asarray(templates, float)
+    if T.ndim == 2:
+        T = T[:, None]
+    x = x.reshape(-1, T.shape[2]) if x.ndim == 1 else x
+    if x.shape != T.shape[1:]:
+        raise ValueError(f"a feature observation must have shape {T.shape[1:]} (lags, features), got {x.shape}")
+    ok = np.all(np.isfinite(x), axis=1)
+    if not ok.all():
+        x, T = x[ok], T[:, ok]
+    diff = T - x
+    return -np.einsum("nlr,nlr->n", diff, diff) / (2.0 * sigma**2)
+
+
 class ClipHMM(BaseEstimator):
     """HMM whose states are action-graph nodes (thesis §3.7, eqs. 12–18).
 
@@ -165,15 +384,45 @@ class ClipHMM(BaseEstimator):
       −‖z − z_i‖² / (2 σ²), z_i the projection of clip i's own window and
       σ = ``clip_scale`` (LDA units, where within-cluster scatter is white). It
       tells apart clips of one cluster, which cluster ids cannot.
+    - ``emission="feature"`` (a variant, not the thesis; replaces eq. 17): an
+      observation is the window's weighted PCA feature vector x (the space
+      k-means clusters, :attr:`ReconstructionModel.features_`) and
+      log β_i(x) = −‖x − x_i‖² / (2 σ²), x_i clip i's own features. The LDA
+      projection keeps only the M − 1 directions that separate the k-means
+      clusters; the full feature space keeps what tells two clips apart (what
+      the PCA/KNN baselines retrieve on). σ = ``feature_scale`` · the median
+      distance between a state's template and its nearest other state's
+      (``sigma_``, set in ``fit`` from training data only).
+    - ``feature_history=h`` (with ``"feature"``): the observation is the
+      current window's features stacked with the h previous windows' (lag 0
+      first, shape (h+1, r)), and state i's template stacks clip i with the
+      clips that naturally precede it in its take (lag l: l hops earlier; at a
+      take's start the earliest clip is repeated), so
+      log β_i = −Σ_l ‖x_{t−l} − x_{pred^l(i)}‖² / (2 σ²): a longer observation
+      window, h·hop frames more, scored against each clip's own past. Lags not
+      observed yet (NaN rows at the stream start) are left out for every state alike.
+    - ``category_switch=c`` (a variant, not the thesis; extends eq. 16): an edge
+      between clips of different motion categories has its numerator multiplied
+      by e^(−c) before the row is normalised, α'_ij ∝ (G − Dist_ij) · e^(−c·[cat_i ≠ cat_j]),
+      so a path changes category only when the observations favour the other
+      category by more than about c (log units) — temporal consistency of the
+      category over the whole carried lattice, not only the m-window.
 
     Parameters
     ----------
     threshold : float, default=0.2
         G_threshold, as used by the action graph.
     start : {"first", "uniform"}, default="first"
-    emission : {"hard", "soft", "clip"}, default="hard"
+    emission : {"hard", "soft", "clip", "feature"}, default="hard"
     clip_scale : float, default=0.5
         σ of the ``"clip"`` emission.
+    feature_scale : float, default=1.0
+        σ of the ``"feature"`` emission in units of the median nearest-neighbour
+        distance between state templates.
+    feature_history : int, default=0
+        h, previous windows stacked into a ``"feature"`` observation.
+    category_switch : float, default=0.0
+        c, log penalty of an edge between categories (needs ``state_category`` in ``fit``).
 
     Attributes
     ----------
@@ -186,22 +435,36 @@ class ClipHMM(BaseEstimator):
     emission_ : ndarray of shape (n, M)
         β; rows sum to 1.
     log_emission_ : ndarray of shape (n, M)
+    templates_ : ndarray of shape (n, h+1, r)
+        ``"feature"`` only: each state's stacked feature template, lag 0 first.
+    feature_means_ : ndarray of shape (M, r)
+        ``"feature"`` only: k-means centres (candidate clusters of an observation).
+    sigma_ : float
+        ``"feature"`` only: σ of the emission, feature units.
     """
 
     _parameter_constraints = {
         "threshold": [Interval(Real, 0, 1, closed="right")],
         "start": [StrOptions({"first", "uniform"})],
-        "emission": [StrOptions({"hard", "soft", "clip"})],
+        "emission": [StrOptions({"hard", "soft", "clip", "feature"})],
         "clip_scale": [Interval(Real, 0, None, closed="neither")],
+        "feature_scale": [Interval(Real, 0, None, closed="neither")],
+        "feature_history": [Interval(Integral, 0, None, closed="left")],
+        "category_switch": [Interval(Real, 0, None, closed="left")],
     }
 
-    def __init__(self, threshold=0.2, start="first", emission="hard", clip_scale=0.5):
+    def __init__(self, threshold=0.2, start="first", emission="hard", clip_scale=0.5, feature_scale=1.0,
+                 feature_history=0, category_switch=0.0):
         self.threshold = threshold
         self.start = start
         self.emission = emission
         self.clip_scale = clip_scale
+        self.feature_scale = feature_scale
+        self.feature_history = feature_history
+        self.category_switch = category_switch
 
-    def fit(self, dist, disc, projections=None, projected_means=None):
+    def fit(self, dist, disc, projections=None, projected_means=None, templates=None, feature_means=None,
+            state_category=None):
         """Build the HMM.
 
         Parameters
@@ -215,6 +478,13 @@ class ClipHMM(BaseEstimator):
             LDA projection of each state's window (needed for ``emission="clip"``).
         projected_means : ndarray of shape (M, r), optional
             Projected cluster means (``emission="clip"``: candidate clusters).
+        templates : ndarray of shape (n, h+1, r), optional
+            Stacked weighted PCA features of each state's clip and its h natural
+            predecessors, lag 0 first (needed for ``emission="feature"``).
+        feature_means : ndarray of shape (M, r), optional
+            k-means centres in feature space (``emission="feature"``: candidate clusters).
+        state_category : ndarray of int, shape (n,), optional
+            Motion category of each state (needed for ``category_switch > 0``).
         """
         self._validate_params()
         dist = sp.csr_matrix(dist, copy=True)
@@ -229,6 +499,13 @@ class ClipHMM(BaseEstimator):
         if np.any(counts == 0):
             raise ValueError(f"state {int(np.flatnonzero(counts == 0)[0])} has no outgoing edge (prune the graph first)")
         num = np.maximum(G - dist.data, 1e-3 * G)
+        if self.category_switch > 0:
+            if state_category is None or len(state_category) != n:
+                raise ValueError(f"category_switch={self.category_switch} needs state_category of shape ({n},), got "
+                                 f"{None if state_category is None else np.shape(state_category)}")
+            cat = np.asarray(state_category)
+            rows = np.repeat(np.arange(n), counts)
+            num = num * np.where(cat[rows] != cat[dist.indices], np.exp(-self.category_switch), 1.0)
         rowsum = np.add.reduceat(num, dist.indptr[:-1])
         trans = sp.csr_matrix((num / np.repeat(rowsum, counts), dist.indices.copy(), dist.indptr.copy()), shape=(n, n))
         check_rows_sum_to_one("trans_", trans)
@@ -254,6 +531,20 @@ class ClipHMM(BaseEstimator):
                 raise ValueError("emission='clip' needs projections (n, r) and projected_means (M, r)")
             self.projections_ = np.asarray(projections, float)
             self.projected_means_ = np.asarray(projected_means, float)
+        if self.emission == "feature":
+            L = self.feature_history + 1
+            if templates is None or feature_means is None or np.ndim(templates) != 3 or len(templates) != n:
+                raise ValueError(f"emission='feature' needs templates of shape (n={n}, h+1={L}, r) and feature_means (M, r), "
+                                 f"got {None if templates is None else np.shape(templates)}")
+            templates = np.asarray(templates, float)
+            if templates.shape[1] != L:
+                raise ValueError(f"templates have {templates.shape[1]} lags, feature_history={self.feature_history} needs {L}")
+            nn = median_nn_distance(templates)
+            # identical templates everywhere would make σ = 0: fall back to the feature spread
+            nn = nn if nn > 0 else float(np.sqrt(templates.reshape(n, -1).var(0).sum()) or 1.0)
+            self.templates_ = templates
+            self.feature_means_ = np.asarray(feature_means, float)
+            self.sigma_ = self.feature_scale * nn
         self.log_start_ = log_start
         self.n_states_ = n
         self.n_clusters_ = disc.shape[1]
@@ -262,20 +553,26 @@ class ClipHMM(BaseEstimator):
     def log_likelihood(self, observation, states: np.ndarray | None = None) -> np.ndarray:
         """log P(observation | state) for ``states`` (all if omitted), up to a constant.
 
-        ``observation`` is a cluster id (hard), a probability vector (M,) (soft) or
-        an LDA projection (r,) (clip), as :meth:`ReconstructionModel.observe` gives.
+        ``observation`` is a cluster id (hard), a probability vector (M,) (soft), an
+        LDA projection (r,) (clip) or stacked window features (h+1, r) (feature), as
+        :meth:`ReconstructionModel.observe` and the model's Viterbi give.
         """
         check_is_fitted(self)
         return self._log_likelihood(observation, states)
 
     def _log_likelihood(self, observation, states=None) -> np.ndarray:
+        if self.emission == "feature":
+            T = self.templates_ if states is None else self.templates_[states]
+            return feature_log_likelihood(observation, T, self.sigma_)
         if self.emission == "clip":
             z = np.asarray(observation, float)
             P = self.projections_ if states is None else self.projections_[states]
             return -((P - z) ** 2).sum(axis=1) / (2.0 * self.clip_scale**2)
-        em = self.log_emission_ if states is None else self.log_emission_[states]
         if np.ndim(observation) == 0:
-            return em[:, int(observation)]
+            k = int(observation)
+            # one column gathered, not every cluster's column of the candidate rows
+            return self.log_emission_[:, k].copy() if states is None else self.log_emission_[states, k]
+        em = self.log_emission_ if states is None else self.log_emission_[states]
         p = np.asarray(observation, float)
         if p.shape != (self.n_clusters_,):
             raise ValueError(f"a soft observation must have shape ({self.n_clusters_},), got {p.shape}")
@@ -285,8 +582,12 @@ class ClipHMM(BaseEstimator):
 
     def observation_clusters(self, observation) -> np.ndarray:
         """Clusters an observation most likely belongs to (for the decoder's candidate states)."""
-        if self.emission == "clip":
-            d = ((self.projected_means_ - np.asarray(observation, float)) ** 2).sum(axis=1)
+        if self.emission in ("clip", "feature"):
+            if self.emission == "clip":
+                d = ((self.projected_means_ - np.asarray(observation, float)) ** 2).sum(axis=1)
+            else:  # the current window's features (lag 0)
+                x = np.asarray(observation, float).reshape(-1, self.feature_means_.shape[1])[0]
+                d = ((self.feature_means_ - x) ** 2).sum(axis=1)
             order = np.argsort(d)[:2]
             return order[d[order] <= 4.0 * d[order[0]] + 1e-12]
         if np.ndim(observation) == 0:

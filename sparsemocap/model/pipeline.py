@@ -16,15 +16,16 @@ import numpy as np
 
 from ._base import BaseEstimator, Integral, Interval, Real, StrOptions, check_is_fitted
 from .blend import Blender
-from .category import CategoryDetector, limb_variation
+from .category import CategoryDetector, FeatureCategoryVote, limb_variation
 from .clips import Clips, Take, make_clips, sensor_windows
 from .cluster import ClipKMeans, ClusterLDA
 from .decode import DecodedPaths, WindowedViterbi
 from .graph import ActionGraph
+from .heading import YawRateTracker, site_weights
 from .hmm import ClipHMM, soft_cluster_probabilities
 from .reduce import SensorPCA
 
-__all__ = ["ReconstructionModel", "ReconstructionDecoder", "run_stream"]
+__all__ = ["ReconstructionModel", "ReconstructionDecoder", "run_stream", "FeatureViterbi", "history_clips"]
 
 
 def run_stream(decoder, sensors: np.ndarray, length: int, hop: int, position0=None,
@@ -70,6 +71,61 @@ def run_stream(decoder, sensors: np.ndarray, length: int, hop: int, position0=No
     return np.concatenate(rots)[:F], np.concatenate(roots)[:F]
 
 
+def history_clips(successor: np.ndarray, states: np.ndarray, history: int) -> np.ndarray:
+    """Clip of each state and of its ``history`` natural predecessors, lag 0 first, shape (n, history+1).
+
+    Lag l is the clip l hops earlier in the same take (the inverse of
+    ``Clips.successor``); at a take's start the earliest clip is repeated.
+    """
+    successor = np.asarray(successor)
+    pred = np.full(len(successor), -1, dtype=np.int64)
+    has = np.flatnonzero(successor >= 0)
+    pred[successor[has]] = has
+    out = np.empty((len(states), history + 1), dtype=np.int64)
+    cur = np.asarray(states, dtype=np.int64)
+    out[:, 0] = cur
+    for lag in range(1, history + 1):
+        nxt = pred[cur]
+        cur = np.where(nxt >= 0, nxt, cur)
+        out[:, lag] = cur
+    return out
+
+
+class FeatureViterbi(WindowedViterbi):
+    """:class:`WindowedViterbi` for the ``"feature"`` emission with observation history and a feature category vote.
+
+    Each pushed observation is one window's weighted PCA features (r,). It is
+    stacked with the ``history`` previous ones (lag 0 first; NaN rows until that
+    many have arrived, which the emission leaves out) before the lattice step,
+    and, given a :class:`FeatureCategoryVote`, the category that gets the bonus
+    is that vote over the recent observations instead of the caller's (eq. 24)
+    category. Being the model's own Viterbi, the offline decoder and the live
+    graph's ``hmm_decoder`` both do this.
+    """
+
+    def __init__(self, *args, history: int = 0, category_vote: FeatureCategoryVote | None = None, **kwargs):
+        self.history = int(history)
+        self.category_vote = category_vote
+        self._recent: deque = deque(maxlen=max(self.history + 1, category_vote.memory if category_vote else 1))
+        super().__init__(*args, **kwargs)
+
+    def reset(self) -> None:
+        super().reset()
+        self._recent.clear()
+
+    def push(self, observation, category=None) -> DecodedPaths:
+        x = np.asarray(observation, float).reshape(-1)
+        self._recent.append(x)
+        if self.category_vote is not None:
+            category = self.category_vote.predict(np.asarray(self._recent))
+        if self.history:
+            recent = list(self._recent)[::-1][: self.history + 1]
+            stacked = np.full((self.history + 1, len(x)), np.nan)
+            stacked[: len(recent)] = recent
+            return super().push(stacked, category)
+        return super().push(x, category)
+
+
 class ReconstructionModel(BaseEstimator):
     """The thesis's method: clips → PCA → k-means → LDA → action graph → HMM (§3.2–3.9).
 
@@ -91,14 +147,33 @@ class ReconstructionModel(BaseEstimator):
         s; the blended heading returns to the start heading with this time
         constant (:class:`Blender`); None integrates the clips' yaw changes
         uncorrected (the thesis).
-    start, emission, clip_scale :
-        :class:`ClipHMM`.
+    heading_source : {"start", "gyro"}, default="start"
+        What the heading leaks back to: the stream's start heading, or the
+        heading sensed by the gyros (:mod:`sparsemocap.model.heading`: the
+        yaw rate of the ``heading_sites`` remotes, integrated), a
+        complementary filter in the :class:`Blender`. Needs ``heading_tau``
+        (without it the clips' yaw changes are integrated as is either way).
+    heading_sites : {"ankles", "wrists", "all"}, default="ankles"
+        Sites whose gyros sense the heading (``heading_source="gyro"``); the
+        sites are the default four (left/right wrist, left/right ankle) in
+        that order.
+    start, emission, clip_scale, feature_scale, feature_history, category_switch :
+        :class:`ClipHMM` (``emission="feature"``: scored in the weighted PCA
+        feature space, with ``feature_history`` previous windows stacked into
+        each observation by the model's Viterbi, :class:`FeatureViterbi`).
     window, n_paths, p_threshold, candidate_clusters, prior, category_bonus, max_candidates :
         :class:`WindowedViterbi`.
     stop_ratio : float, default=0.15
         :class:`CategoryDetector`; 0 disables holding the pose.
     category_frames : int, default=30
         Recent frames whose gyro decides the category and stops.
+    category_source : {"variation", "features"}, default="variation"
+        What decides the category that gets ``category_bonus``: the per-limb
+        variation shares (eq. 24, the thesis) or a k-nearest-neighbour vote of
+        the recent windows' features (:class:`FeatureCategoryVote`; needs
+        ``emission="feature"``).
+    category_neighbors, category_memory : int, default=5, 6
+        :class:`FeatureCategoryVote` (k, observations voting).
 
     Attributes
     ----------
@@ -109,6 +184,8 @@ class ReconstructionModel(BaseEstimator):
     graph_ : ActionGraph
     hmm_ : ClipHMM
     categories_ : CategoryDetector
+    category_vote_ : FeatureCategoryVote or None
+        Fitted when ``category_source="features"``.
     features_ : ndarray of shape (n_clips, n_components)
         Weighted PCA features of every clip.
     state_category_ : ndarray of shape (n_states,)
@@ -129,9 +206,17 @@ class ReconstructionModel(BaseEstimator):
         "max_out_degree": [Interval(Integral, 1, None, closed="left")],
         "transition_frames": [Interval(Integral, 0, None, closed="left")],
         "heading_tau": [Interval(Real, 0, None, closed="neither"), None],
+        "heading_source": [StrOptions({"start", "gyro"})],
+        "heading_sites": [StrOptions({"ankles", "wrists", "all"})],
         "start": [StrOptions({"first", "uniform"})],
-        "emission": [StrOptions({"hard", "soft", "clip"})],
+        "emission": [StrOptions({"hard", "soft", "clip", "feature"})],
         "clip_scale": [Interval(Real, 0, None, closed="neither")],
+        "feature_scale": [Interval(Real, 0, None, closed="neither")],
+        "feature_history": [Interval(Integral, 0, None, closed="left")],
+        "category_source": [StrOptions({"variation", "features"})],
+        "category_switch": [Interval(Real, 0, None, closed="left")],
+        "category_neighbors": [Interval(Integral, 1, None, closed="left")],
+        "category_memory": [Interval(Integral, 1, None, closed="left")],
         "window": [Interval(Integral, 1, None, closed="left")],
         "n_paths": [Interval(Integral, 1, None, closed="left")],
         "p_threshold": [Interval(Real, 0, 1, closed="both")],
@@ -148,7 +233,9 @@ class ReconstructionModel(BaseEstimator):
                  shrinkage=1e-3, threshold=0.2, entry="playback", max_out_degree=32, transition_frames=4,
                  start="first", emission="hard", clip_scale=0.5, window=3, n_paths=3, p_threshold=0.2, candidate_clusters=None,
                  prior="carry", max_candidates=None, category_bonus=0.0, stop_ratio=0.15, category_frames=30, random_state=0,
-                 heading_tau=None):
+                 heading_tau=None, feature_scale=1.0, feature_history=0, category_source="variation",
+                 category_neighbors=5, category_memory=6, category_switch=0.0, heading_source="start",
+                 heading_sites="ankles"):
         self.length = length
         self.hop = hop
         self.variance = variance
@@ -174,6 +261,14 @@ class ReconstructionModel(BaseEstimator):
         self.category_frames = category_frames
         self.random_state = random_state
         self.heading_tau = heading_tau
+        self.feature_scale = feature_scale
+        self.feature_history = feature_history
+        self.category_source = category_source
+        self.category_neighbors = category_neighbors
+        self.category_memory = category_memory
+        self.category_switch = category_switch
+        self.heading_source = heading_source
+        self.heading_sites = heading_sites
 
     @classmethod
     def from_config(cls, config: dict, where: str = "config") -> "ReconstructionModel":
@@ -194,6 +289,15 @@ class ReconstructionModel(BaseEstimator):
         if self.hop_ >= self.length:
             raise ValueError(f"hop={self.hop_} must be smaller than length={self.length}")
         clips = make_clips(takes, self.length, self.hop_)
+        if self.category_source == "features" and self.emission != "feature":
+            raise ValueError(f"category_source='features' votes on feature observations: it needs emission='feature', "
+                             f"got emission={self.emission!r}")
+        if self.heading_source == "gyro":
+            try:
+                site_weights(clips.sensors.shape[2], self.heading_sites)
+            except ValueError as e:
+                raise ValueError(f"heading_sites={self.heading_sites!r}: {e} (the names assumed for the model's sites; "
+                                 f"use heading_sites='all' with other sites)") from e
         if self.n_clusters > len(clips):
             raise ValueError(f"n_clusters={self.n_clusters} must be <= the number of clips={len(clips)}")
         pca = SensorPCA(self.variance, self.accel_weight, self.gyro_weight).fit(clips.sensors)
@@ -207,9 +311,16 @@ class ReconstructionModel(BaseEstimator):
             names = ", ".join(f"{t.name} ({t.n_frames} frames)" for t in takes)
             raise ValueError(f"takes {names}: {e}") from e
         disc = lda.discriminant(feats[graph.nodes_])
-        hmm = ClipHMM(self.threshold, self.start, self.emission, self.clip_scale).fit(
-            graph.dist_, disc, lda.transform(feats[graph.nodes_]), lda.projected_means_)
+        templates = feats[history_clips(clips.successor, graph.nodes_, self.feature_history)]  # (n, h+1, r)
+        hmm = ClipHMM(self.threshold, self.start, self.emission, self.clip_scale, self.feature_scale,
+                      self.feature_history, self.category_switch).fit(
+            graph.dist_, disc, lda.transform(feats[graph.nodes_]), lda.projected_means_, templates,
+            km.cluster_centers_, clips.category[graph.nodes_])
         cats = CategoryDetector(self.stop_ratio, clips.fps).fit(clips.sensors[..., 3:], clips.category, len(clips.categories))
+        self.category_vote_ = None
+        if self.category_source == "features":
+            self.category_vote_ = FeatureCategoryVote(self.category_neighbors, self.category_memory).fit(
+                feats, clips.category, len(clips.categories))
         self.clips_ = clips
         self.pca_, self.kmeans_, self.lda_, self.graph_, self.hmm_, self.categories_ = pca, km, lda, graph, hmm, cats
         self.features_ = feats
@@ -224,10 +335,14 @@ class ReconstructionModel(BaseEstimator):
     def observe(self, windows: np.ndarray):
         """Observations of sensor windows (n, D, W, 6).
 
-        Cluster ids (n,) (hard), p(k | window) (n, M) (soft) or LDA projections (n, r) (clip).
+        Cluster ids (n,) (hard), p(k | window) (n, M) (soft), LDA projections (n, r)
+        (clip) or weighted PCA features (n, r) (feature; the model's Viterbi stacks
+        the previous windows' onto each, see :class:`FeatureViterbi`).
         """
         check_is_fitted(self)
         feats = self.pca_.transform(windows)
+        if self.emission == "feature":
+            return feats
         if self.emission == "clip":
             return self.lda_.transform(feats)
         if self.emission == "soft":
@@ -241,6 +356,8 @@ class ReconstructionModel(BaseEstimator):
         g = window[..., 3:].reshape(-1)
         f = np.concatenate([pca.accel_weight * ((a - pca.accel_mean_) @ pca.accel_components_.T),
                             pca.gyro_weight * ((g - pca.gyro_mean_) @ pca.gyro_components_.T)])
+        if self.emission == "feature":
+            return f
         z = (f - lda.xbar_) @ lda.scalings_
         if self.emission == "clip":
             return z
@@ -257,11 +374,23 @@ class ReconstructionModel(BaseEstimator):
         return Blender(self.clips_.rotations[nodes], self.clips_.root_translation[nodes], self.hop_,
                        self.transition_frames, tau)
 
+    def heading_tracker(self) -> YawRateTracker | None:
+        """A fresh gyro :class:`YawRateTracker` when ``heading_source="gyro"`` (with ``heading_tau``), else None."""
+        check_is_fitted(self)
+        if getattr(self, "heading_source", "start") != "gyro" or self.heading_tau is None:
+            return None
+        W = self.pca_.window_shape_[1]
+        return YawRateTracker(self.clips_.fps, site_weights(W, getattr(self, "heading_sites", "ankles")))
+
     def viterbi(self) -> WindowedViterbi:
         """A fresh :class:`WindowedViterbi` with this model's decoding parameters."""
         check_is_fitted(self)
-        return WindowedViterbi(self.hmm_, self.window, self.n_paths, self.p_threshold, self.category_bonus,
-                               self.state_category_, self.candidate_clusters, self.prior, self.max_candidates)
+        args = (self.hmm_, self.window, self.n_paths, self.p_threshold, self.category_bonus,
+                self.state_category_, self.candidate_clusters, self.prior, self.max_candidates)
+        vote = getattr(self, "category_vote_", None)
+        if self.emission == "feature" and (self.feature_history > 0 or vote is not None):
+            return FeatureViterbi(*args, history=self.feature_history, category_vote=vote)
+        return WindowedViterbi(*args)
 
     def decoder(self) -> "ReconstructionDecoder":
         """A fresh incremental decoder + blender."""
@@ -292,12 +421,18 @@ class ReconstructionDecoder:
         self.model = model
         self.viterbi = model.viterbi()
         self.blender = model.blender()
+        self.heading = model.heading_tracker()
         self.reset()
 
     def reset(self) -> None:
         self.viterbi.reset()
         self.blender.reset()
-        self._gyro: deque = deque(maxlen=self.model.category_frames)
+        if self.heading is not None:
+            self.heading.reset()
+        # the last category_frames gyro frames (rad/s), oldest first, in a preallocated buffer
+        sites = self.model.pca_.window_shape_[1]
+        self._gyro = np.empty((self.model.category_frames, sites, 3))
+        self._n_gyro = 0
         self.last_paths: DecodedPaths | None = None
         self.last_category: int | None = None
         self.stopped = False
@@ -316,8 +451,9 @@ class ReconstructionDecoder:
         if window.shape != m.pca_.window_shape_:
             raise ValueError(f"window has shape {window.shape}, the model expects {m.pca_.window_shape_}")
         new = window if not self._started else window[-m.hop_:]
-        self._gyro.extend(new[..., 3:])
-        gyro = np.asarray(self._gyro)
+        gyro = self._recent_gyro(new[..., 3:])
+        # gyro-sensed heading change into each window frame, for the blender's complementary filter
+        sensed = None if self.heading is None else self.heading.dheading(window, len(new))
         obs = m._observe_one(window)
         var = limb_variation(gyro, m.categories_.fps)
         cat = m.categories_.category_of(var)
@@ -328,7 +464,25 @@ class ReconstructionDecoder:
         if self.stopped:
             return self.blender.hold()
         p = self.last_paths
-        return self.blender.step(p.states, p.weights, prefix=prefix)
+        return self.blender.step(p.states, p.weights, prefix=prefix, sensed_dheading=sensed)
+
+    def _recent_gyro(self, new: np.ndarray) -> np.ndarray:
+        """Append gyro frames (k, W, 3) to the buffer; the last ``category_frames`` frames, oldest first."""
+        buf, n, k = self._gyro, self._n_gyro, len(new)
+        cap = len(buf)
+        if k >= cap:
+            buf[:] = new[k - cap:]
+            n = cap
+        elif n + k <= cap:
+            buf[n : n + k] = new
+            n += k
+        else:
+            keep = cap - k
+            buf[:keep] = buf[n - keep : n]  # numpy copies overlapping ranges safely
+            buf[keep:] = new
+            n = cap
+        self._n_gyro = n
+        return buf[:n]
 
     def hold(self, n_frames: int | None = None):
         return self.blender.hold(n_frames)

@@ -8,6 +8,7 @@ from sklearn.exceptions import NotFittedError
 
 from sparsemocap.model import (ActionGraph, CategoryDetector, ClipHMM, ClipKMeans, ClusterLDA, KNNBaseline,
                                LDABaseline, PCABaseline, PolynomialBaseline, ReconstructionModel, SensorPCA)
+from sparsemocap.model.category import FeatureCategoryVote
 from sparsemocap.model.clips import Clips, make_clips
 
 
@@ -15,17 +16,23 @@ from sparsemocap.model.clips import Clips, make_clips
 def cases(takes):
     clips = make_clips(takes, 10)
     feats = SensorPCA().fit_transform(clips.sensors)
-    labels = ClipKMeans(4).fit(feats).labels_
+    km = ClipKMeans(4).fit(feats)
+    labels = km.labels_
     graph = ActionGraph().fit(clips)
     disc = ClusterLDA().fit(feats, labels).discriminant(feats[graph.nodes_])
+    templates = feats[graph.nodes_][:, None]
     return [
         (SensorPCA(variance=0.9), (clips.sensors,)),
         (ClipKMeans(n_clusters=4), (feats,)),
         (ClusterLDA(shrinkage=0.01), (feats, labels)),
         (ActionGraph(threshold=0.3), (clips,)),
         (ClipHMM(start="uniform"), (graph.dist_, disc)),
+        (ClipHMM(emission="feature", feature_scale=0.5), (graph.dist_, disc, None, None, templates, km.cluster_centers_)),
         (CategoryDetector(), (clips.sensors[..., 3:], clips.category)),
+        (FeatureCategoryVote(n_neighbors=3), (feats, clips.category)),
         (ReconstructionModel(n_clusters=4), (takes,)),
+        (ReconstructionModel(n_clusters=4, emission="feature", feature_history=1, category_source="features",
+                             category_bonus=1.0), (takes,)),
         (KNNBaseline(k=2), (takes,)),
         (PCABaseline(), (takes,)),
         (LDABaseline(n_clusters=4), (takes,)),

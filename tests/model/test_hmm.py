@@ -80,3 +80,68 @@ def test_hmm_refuses_dead_end():
     dist = sp.csr_matrix((np.array([0.1]), np.array([1]), np.array([0, 1, 1])), shape=(2, 2))
     with pytest.raises(ValueError, match="state 1 has no outgoing edge"):
         ClipHMM().fit(dist, np.zeros((2, 2)))
+
+
+def _ring(n):
+    """A cycle 0 -> 1 -> ... -> n-1 -> 0, every edge at distance 0."""
+    return sp.csr_matrix((np.zeros(n), (np.arange(n), (np.arange(n) + 1) % n)), shape=(n, n))
+
+
+def test_feature_emission_on_three_clips_by_hand():
+    # three clips on a line at x = 0, 3, 7 (one feature): nearest-neighbour distances 3, 3, 4 -> median 3
+    templates = np.array([[[0.0]], [[3.0]], [[7.0]]])
+    hmm = ClipHMM(emission="feature", feature_scale=2.0, start="uniform").fit(
+        _ring(3), np.zeros((3, 2)), templates=templates, feature_means=np.array([[1.0], [7.0]]))
+    assert hmm.sigma_ == pytest.approx(6.0)  # feature_scale 2 x median 3
+    # observation x = 1: squared distances 1, 4, 36 -> -d² / (2 · 36)
+    np.testing.assert_allclose(hmm.log_likelihood(np.array([1.0])), [-1 / 72, -4 / 72, -36 / 72])
+    np.testing.assert_allclose(hmm.log_likelihood(np.array([1.0]), np.array([2])), [-36 / 72])
+    # candidate clusters: the nearest k-means centre first (|1 - 1| < |1 - 7|), the other is 36x farther
+    assert list(hmm.observation_clusters(np.array([1.0]))) == [0]
+
+
+def test_feature_emission_with_history_sums_lags_and_skips_unobserved_ones():
+    # two states, two lags of one feature: template rows (lag 0, lag 1)
+    templates = np.array([[[1.0], [0.0]], [[1.0], [5.0]]])
+    hmm = ClipHMM(emission="feature", feature_history=1, feature_scale=1.0, start="uniform").fit(
+        _ring(2), np.zeros((2, 2)), templates=templates, feature_means=np.array([[0.0], [1.0]]))
+    # the two stacked templates are sqrt(0² + 5²) = 5 apart: σ = 5
+    assert hmm.sigma_ == pytest.approx(5.0)
+    obs = np.array([[2.0], [1.0]])  # current window 2, previous 1
+    # state 0: (2-1)² + (1-0)² = 2; state 1: (2-1)² + (1-5)² = 17
+    np.testing.assert_allclose(hmm.log_likelihood(obs), [-2 / 50, -17 / 50])
+    # the previous window not seen yet (stream start): only lag 0 counts, alike for both
+    np.testing.assert_allclose(hmm.log_likelihood(np.array([[2.0], [np.nan]])), [-1 / 50, -1 / 50])
+    with pytest.raises(ValueError, match=r"shape \(2, 1\)"):
+        hmm.log_likelihood(np.array([[2.0], [1.0], [0.0]]))
+
+
+def test_feature_emission_needs_templates_with_the_right_lags():
+    with pytest.raises(ValueError, match="needs templates"):
+        ClipHMM(emission="feature").fit(_ring(2), np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="feature_history=1 needs 2"):
+        ClipHMM(emission="feature", feature_history=1).fit(_ring(2), np.zeros((2, 2)), templates=np.zeros((2, 1, 3)),
+                                                           feature_means=np.zeros((2, 3)))
+
+
+def test_median_nn_distance_against_brute_force():
+    from sparsemocap.model.hmm import median_nn_distance
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(40, 3))
+    D = np.sqrt(((X[:, None] - X[None]) ** 2).sum(-1))
+    np.fill_diagonal(D, np.inf)
+    assert median_nn_distance(X) == pytest.approx(np.median(D.min(1)))
+    assert median_nn_distance(X[:1]) == 0.0
+
+
+def test_category_switch_scales_cross_category_edges_then_renormalises():
+    G = 0.2
+    # 0 -> 1 (0.0, same category), 0 -> 2 (0.1, other category); 1 -> 0; 2 -> 0
+    dist = sp.csr_matrix((np.array([0.0, 0.1, 0.05, 0.05]), np.array([1, 2, 0, 0]), np.array([0, 2, 3, 4])), shape=(3, 3))
+    cat = np.array([0, 0, 1])
+    c = np.log(4.0)
+    T = ClipHMM(G, category_switch=c).fit(dist, np.zeros((3, 2)), state_category=cat).trans_.toarray()
+    # numerators 0.2 and 0.1 · e^(−c) = 0.025: row 0 = (0, 0.2, 0.025) / 0.225; single edges stay 1
+    np.testing.assert_allclose(T, [[0, 0.2 / 0.225, 0.025 / 0.225], [1, 0, 0], [1, 0, 0]])
+    with pytest.raises(ValueError, match="needs state_category"):
+        ClipHMM(G, category_switch=1.0).fit(dist, np.zeros((3, 2)))

@@ -65,7 +65,9 @@ def test_config_refuses_unknown_key_by_name():
 
 
 @pytest.mark.parametrize("make", [lambda: ReconstructionModel(start="uniform", emission="clip"), KNNBaseline,
-                                  PCABaseline, LDABaseline, PolynomialBaseline])
+                                  lambda: ReconstructionModel(start="uniform", emission="feature", feature_history=1,
+                                                              category_source="features", category_bonus=1.0),
+                                  lambda: KNNBaseline(heading_tau=1.0), PCABaseline, LDABaseline, PolynomialBaseline])
 def test_artifact_round_trip(tmp_path, takes, make):
     m = make().fit(takes)
     path = save_model(tmp_path / "m.smc", m, provenance={"config": "x.yaml"})
@@ -97,7 +99,7 @@ def test_artifact_refuses_bad_files(tmp_path, takes):
     good = save_model(tmp_path / "good.smc", KNNBaseline().fit(takes))
     old = tmp_path / "old.smc"
     _rewrite(good, old, edit_meta=lambda m: m.update(version=0))
-    with pytest.raises(ArtifactError, match="version 0, expected 1"):
+    with pytest.raises(ArtifactError, match="version 0, expected 1 or 2"):
         load_model(old)
     missing = tmp_path / "missing.smc"
     _rewrite(good, missing, drop="arrays/model.X_.npy")
@@ -159,3 +161,89 @@ def test_heading_tau_changes_only_the_root_heading(takes):
     # it near ω τ = 0.25 rad of the start heading
     assert turn0[-1] - turn0[0] == pytest.approx(0.5 * 159 / 60, abs=0.05)
     assert 0.2 < turn1[-1] - turn1[0] < 0.25 + 1e-9
+
+
+def test_history_clips_walks_natural_predecessors_by_hand():
+    from sparsemocap.model.pipeline import history_clips
+    # take A: clips 0 -> 1 -> 2; take B: clips 3 -> 4
+    successor = np.array([1, 2, -1, 4, -1])
+    np.testing.assert_array_equal(history_clips(successor, np.array([2, 4, 0]), 2),
+                                  [[2, 1, 0], [4, 3, 3], [0, 0, 0]])
+    np.testing.assert_array_equal(history_clips(successor, np.array([1]), 0), [[1]])
+
+
+@pytest.mark.parametrize("history, beam", [(0, {}), (1, {}), (0, {"max_candidates": 8}), (1, {"candidate_clusters": 2})])
+@pytest.mark.parametrize("name", ["a", "b"])
+def test_feature_emission_reproduces_from_the_first_frame(takes, name, history, beam):
+    # with a beam: the K clips nearest the window in feature space, or those of its two nearest k-means centres
+    m = ReconstructionModel(start="uniform", emission="feature", feature_history=history, feature_scale=0.5,
+                            **beam).fit(takes)
+    _check_reproduces(m, {t.name: t for t in takes}[name], 40, 140)
+
+
+def test_feature_viterbi_stacks_previous_windows(takes):
+    from sparsemocap.model.pipeline import FeatureViterbi
+    m = ReconstructionModel(start="uniform", emission="feature", feature_history=2).fit(takes)
+    v = m.viterbi()
+    assert isinstance(v, FeatureViterbi)
+    seen = []
+    orig = v.hmm._log_likelihood
+    v.hmm._log_likelihood = lambda o, s=None: (seen.append(np.array(o)), orig(o, s))[1]
+    try:
+        x = m.observe(m.clips_.sensors[[7, 8, 9]])
+        for row in x:
+            v.push(row)
+    finally:
+        v.hmm._log_likelihood = orig
+    last = seen[-1]
+    np.testing.assert_array_equal(last, x[::-1])  # lag 0 (newest) first
+    first = seen[0]
+    np.testing.assert_array_equal(first[0], x[0])
+    assert np.all(np.isnan(first[1:]))
+    v.reset()
+    assert len(v._recent) == 0
+    assert type(ReconstructionModel(emission="feature").fit(takes).viterbi()).__name__ == "WindowedViterbi"
+
+
+def test_feature_category_vote_follows_a_switch_of_motion(takes):
+    from sparsemocap.model.clips import sensor_windows
+    m = ReconstructionModel(start="uniform", emission="feature", category_source="features",
+                            category_bonus=5.0).fit(takes)
+    walk, sword = m.clips_.categories.index("walk"), m.clips_.categories.index("sword")
+    d = m.decoder()
+    s = np.concatenate([takes[0].sensors[:120], takes[2].sensors[:120]])
+    cats = []
+    for i, w in enumerate(sensor_windows(s, 10, 5)):
+        d.push(w, prefix=i == 0)
+        cats.append(int(m.state_category_[d.last_paths.states[0]]))
+    cats = np.array(cats)
+    # 23 windows lie in the walk; the vote remembers 6 observations after the switch
+    assert np.all(cats[:22] == walk)
+    assert np.all(cats[24 + m.category_memory:] == sword)
+    with pytest.raises(ValueError, match="category_source='features'.*emission='feature'"):
+        ReconstructionModel(category_source="features").fit(takes)
+
+
+def test_artifact_of_version_1_still_loads(tmp_path, takes):
+    # a version-1 file (written before the feature emission) has no new parameters or state
+    m = ReconstructionModel(start="uniform", emission="clip").fit(takes)
+    v2 = save_model(tmp_path / "v2.smc", m)
+
+    def as_v1(meta):
+        meta["version"] = 1
+        params = meta["model"]["params"]["__dict__"]
+        for k in ("feature_scale", "feature_history", "category_source", "category_neighbors", "category_memory",
+                  "category_switch"):
+            params.pop(k)
+        meta["model"]["state"].pop("category_vote_")
+        hmm_params = meta["model"]["state"]["hmm_"]["params"]["__dict__"]
+        for k in ("feature_scale", "feature_history", "category_switch"):
+            hmm_params.pop(k)
+
+    v1 = tmp_path / "v1.smc"
+    _rewrite(v2, v1, edit_meta=as_v1)
+    back = load_model(v1)
+    assert back.emission == "clip" and back.feature_history == 0 and back.category_source == "variation"
+    s = takes[0].sensors[:60]
+    for a, b in zip(m.reconstruct(s), back.reconstruct(s)):
+        np.testing.assert_array_equal(a, b)
