@@ -1,14 +1,17 @@
-"""One-hop latency and throughput: our Node API (through the daemon's proxy) vs raw pyzmq PUB/SUB.
+"""One-hop latency and throughput: our Node API (peer to peer, found through the daemon) vs raw pyzmq PUB/SUB.
 
-Payloads: a ``sensor_msgs/Imu`` (~316 B) and a full-skeleton ``SkeletonPose`` (31 joints x
-(4 + 3) float64, ~1.9 KB). Raw pyzmq sends bytes of the same length straight from a PUB to a
-SUB (no broker, no (de)serialisation), so it is the ceiling. Publisher and subscriber are
-separate processes; latency is CLOCK_MONOTONIC at the subscriber's callback minus the
-stamp taken just before ``publish`` (the clock is shared by processes on one machine),
-with messages sent at ~1 kHz; throughput is messages received over the time from first to
-last, the publisher sending back to back.
+Payloads: a ``sensor_msgs/Imu`` (316 B) and a full-skeleton ``SkeletonPose`` (31 joints x
+(4 + 3) float64, 1830 B). Every path sends the same CDR bytes: the message serialized
+with the send time in its header stamp. ``node`` publishes the message object (serialize,
+deserialize in the subscriber, callback gets a message); ``bytes`` sends those bytes with
+``publish_raw`` to a raw subscription; ``raw`` sends them straight from a pyzmq PUB to a SUB
+(no discovery, no envelope, no (de)serialisation), so it is the ceiling. Publisher and
+subscriber are separate processes; latency is CLOCK_MONOTONIC at the subscriber's callback
+minus the stamp taken just before sending (the clock is shared by processes on one
+machine), with messages sent at ~1 kHz; throughput is messages received over the time
+from first to last, the publisher sending back to back.
 
-    python bench/bench_transport.py [--n-lat 2000] [--n-thr 20000]
+    python bench/bench_transport.py [--n-lat 2000] [--n-thr 20000] [--reps 3]
 
 writes ``bench/results/transport.json`` and ``bench/results/transport.md``.
 """
@@ -50,10 +53,23 @@ def stamp(msg, ns: int) -> None:
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
 
 
+_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time right after the 4-byte CDR header
+
+
+def stamped_bytes(data: bytes, ns: int) -> bytes:
+    """``data`` (a serialized message) with its header stamp set to ``ns``: what serialize() gives."""
+    return data[:4] + _STAMP.pack(*divmod(ns, 1_000_000_000)) + data[12:]
+
+
+def stamp_of(data) -> int:
+    sec, nsec = _STAMP.unpack_from(data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
 # -- publisher process ---------------------------------------------------------------------------
 def run_publisher(a) -> None:
     msg = build_message(a.payload)
-    size = len(msg.serialize())
+    data = msg.serialize()
     interval = 0.001 if a.mode == "lat" else 0.0
     if a.transport in ("node", "bytes"):
         from sparsemocap.graph.args import NodeOptions
@@ -63,13 +79,12 @@ def run_publisher(a) -> None:
         pub = node.create_publisher(type(msg), "/bench", 10)
         while pub.get_subscription_count() < 1:
             node.spin_once(0.01)
-        pad = bytes(size - 8)
         for _ in range(a.n):
             if a.transport == "node":
                 stamp(msg, time.monotonic_ns())
                 pub.publish(msg)
             else:
-                pub.publish_raw(struct.pack("<q", time.monotonic_ns()) + pad)
+                pub.publish_raw(stamped_bytes(data, time.monotonic_ns()))
             if interval:
                 time.sleep(interval)
         node.wait_for_quiescence(30.0)
@@ -85,9 +100,8 @@ def run_publisher(a) -> None:
         pub.send(b"hello")
     sync.recv()
     sync.send(b"go")
-    pad = bytes(size - 8)
     for _ in range(a.n):
-        pub.send(struct.pack("<q", time.monotonic_ns()) + pad)
+        pub.send(stamped_bytes(data, time.monotonic_ns()))
         if interval:
             time.sleep(interval)
     sync.recv()  # subscriber done
@@ -121,7 +135,7 @@ def measure(transport: str, payload: str, mode: str, n: int, graph: str) -> dict
             now = time.monotonic_ns()
             times.append(now)
             if mode == "lat":
-                lat.append(now - struct.unpack_from("<q", data)[0])
+                lat.append(now - stamp_of(data))
 
         if transport == "node":
             node.create_subscription(cls, "/bench", on_msg, 10)
@@ -158,7 +172,7 @@ def measure(transport: str, payload: str, mode: str, n: int, graph: str) -> dict
             now = time.monotonic_ns()
             times.append(now)
             if mode == "lat":
-                lat.append(now - struct.unpack_from("<q", data)[0])
+                lat.append(now - stamp_of(data))
         sync.send(b"done")
         sync.recv()
         proc.wait(60)
@@ -180,6 +194,25 @@ def measure(transport: str, payload: str, mode: str, n: int, graph: str) -> dict
     return out
 
 
+TRANSPORTS = ("node", "bytes", "raw")
+
+
+def aggregate(reps: list[dict], mode: str) -> dict:
+    """One row from repeated runs: medians, the best run, and every run's figures."""
+    r = dict(reps[0])
+    r["received"] = min(x["received"] for x in reps)
+    if mode == "lat":
+        r["runs"] = [{k: x[k] for k in ("p50_us", "p99_us", "max_us")} for x in reps]
+        r["p50_us"] = float(np.median([x["p50_us"] for x in reps]))
+        r["p99_us"] = float(np.median([x["p99_us"] for x in reps]))
+        r["best_p99_us"] = float(min(x["p99_us"] for x in reps))
+    else:
+        r["runs"] = [{k: x[k] for k in ("msgs_per_s", "MB_per_s")} for x in reps]
+        r["msgs_per_s"] = float(np.median([x["msgs_per_s"] for x in reps]))
+        r["MB_per_s"] = float(np.median([x["MB_per_s"] for x in reps]))
+    return r
+
+
 def _size(payload: str) -> int:
     return len(build_message(payload).serialize())
 
@@ -195,7 +228,7 @@ def main() -> int:
     p.add_argument("--raw", default=None)
     p.add_argument("--n-lat", type=int, default=2000)
     p.add_argument("--n-thr", type=int, default=20000)
-    p.add_argument("--reps", type=int, default=3, help="latency runs per case (median reported)")
+    p.add_argument("--reps", type=int, default=3, help="runs per case, paths interleaved (medians reported)")
     p.add_argument("--out", default=str(HERE / "results"))
     a = p.parse_args()
     if a.role == "pub":
@@ -212,21 +245,17 @@ def main() -> int:
         rows = []
         for payload in ("imu", "pose"):
             for mode, n in (("lat", a.n_lat), ("thr", a.n_thr)):
-                for transport in ("node", "bytes", "raw"):
-                    reps = []
-                    for _ in range(a.reps if mode == "lat" else 1):  # the machine is shared: repeat, keep all
+                # The machine is shared: repeat, and interleave the paths so that each round
+                # of node / bytes / raw sees about the same load; medians are reported.
+                reps: dict[str, list[dict]] = {t: [] for t in TRANSPORTS}
+                for _ in range(a.reps):
+                    for transport in TRANSPORTS:
                         r = measure(transport, payload, mode, n, graph)
                         r["bytes"] = _size(payload)
                         print(json.dumps(r), flush=True)
-                        reps.append(r)
-                    r = dict(reps[0])
-                    if mode == "lat":
-                        r["runs"] = [{k: x[k] for k in ("p50_us", "p99_us", "max_us")} for x in reps]
-                        r["p50_us"] = float(np.median([x["p50_us"] for x in reps]))
-                        r["p99_us"] = float(np.median([x["p99_us"] for x in reps]))
-                        r["best_p99_us"] = float(min(x["p99_us"] for x in reps))
-                        r["received"] = min(x["received"] for x in reps)
-                    rows.append(r)
+                        reps[transport].append(r)
+                for transport in TRANSPORTS:
+                    rows.append(aggregate(reps[transport], mode))
     finally:
         daemon.terminate()
         daemon.wait(10)
@@ -235,7 +264,8 @@ def main() -> int:
     meta = {"python": platform.python_version(), "pyzmq": zmq.__version__, "libzmq": zmq.zmq_version(),
             "machine": platform.machine(), "cpus": os.cpu_count(), "load_avg_start": load0,
             "load_avg": os.getloadavg(),
-            "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+            "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "reps": a.reps,
+            "command": " ".join(["python", "bench/bench_transport.py"] + sys.argv[1:])}
     (out / "transport.json").write_text(json.dumps({"meta": meta, "results": rows}, indent=2))
     (out / "transport.md").write_text(markdown(rows, meta))
     print(markdown(rows, meta))
@@ -247,12 +277,13 @@ def markdown(rows: list[dict], meta: dict) -> str:
     lines = [f"# Transport benchmark ({meta['date']}, {meta['cpus']} CPUs, 1-min load {meta['load_avg_start'][0]:.1f} "
              f"-> {meta['load_avg'][0]:.1f}, "
              f"pyzmq {meta['pyzmq']})", "",
-             "One hop = publisher process -> daemon proxy -> subscriber process callback. "
-             "node = typed messages (serialize + deserialize); bytes = the same Node API with "
-             "publish_raw / create_raw_subscription; raw = pyzmq PUB -> SUB direct, no broker, "
-             "same payload size.", "",
-             "Latency: median over runs of each run's p50/p99 (best p99 in brackets); the machine is shared, "
-             "so p99 mostly measures other jobs' scheduling.", "",
+             "One hop = publisher process -> subscriber process callback, peer to peer (the daemon only "
+             "does discovery). All paths send the same CDR bytes. node = typed messages (serialize + "
+             "deserialize); bytes = the same Node API with publish_raw / create_raw_subscription; "
+             "raw = pyzmq PUB -> SUB direct, no discovery, no envelope.", "",
+             f"Each figure is the median of {meta.get('reps', '?')} runs, the three paths interleaved run by run "
+             "(best p99 in brackets); the machine is shared, so p99 mostly measures other jobs' scheduling. "
+             "msg/s vs raw = median node (or bytes) msg/s over median raw msg/s.", "",
              "| payload | bytes | path | p50 µs | p99 µs (best) | msg/s | MB/s | msg/s vs raw |",
              "|---|---|---|---|---|---|---|---|"]
     for payload in ("imu", "pose"):

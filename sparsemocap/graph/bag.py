@@ -13,6 +13,11 @@ last complete chunk, and :func:`recover` rewrites it as a complete file.
 
 Times are integer nanoseconds: ``log_time_ns`` (when the recorder received the
 message) and ``publish_time_ns`` (the message's header stamp, its sensor time).
+
+Each channel's metadata holds ``offered_qos_profiles`` as rosbag2 writes it: a YAML list
+with one entry per publisher seen (``history``, ``depth``, ``reliability``,
+``durability``), so ``bag play`` can offer the same QoS (a latched status topic is
+latched again) and other tools read it too.
 """
 
 from __future__ import annotations
@@ -31,9 +36,12 @@ from mcap.records import Channel, Chunk, Footer, Message, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
-__all__ = ["BagRecord", "BagWriter", "BagReader", "BagSummary", "TopicSummary", "BagError", "recover",
-           "header_stamp_ns"]
+from sparsemocap.graph.qos import QoSProfile, qos_from_ros2, qos_to_ros2
 
+__all__ = ["BagRecord", "BagWriter", "BagReader", "BagSummary", "TopicSummary", "BagError", "recover",
+           "header_stamp_ns", "qos_metadata", "parse_qos_metadata"]
+
+QOS_KEY = "offered_qos_profiles"
 SCHEMA_ENCODING = "ros2msg"
 MESSAGE_ENCODING = "cdr"
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE, "": CompressionType.NONE}
@@ -41,6 +49,39 @@ _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none"
 
 class BagError(Exception):
     """A recording that cannot be opened or written as asked; names the file."""
+
+
+def qos_metadata(profiles: Iterable[QoSProfile | dict]) -> str:
+    """The ``offered_qos_profiles`` YAML text for a channel (profiles, or dicts as ``QoSProfile.to_dict``)."""
+    import yaml
+
+    out = []
+    for q in profiles:
+        q = q if isinstance(q, QoSProfile) else QoSProfile.from_dict(q)
+        if qos_to_ros2(q) not in out:
+            out.append(qos_to_ros2(q))
+    return yaml.safe_dump(out, default_flow_style=False, sort_keys=False)
+
+
+def parse_qos_metadata(text: str, where: str = "offered_qos_profiles") -> list[QoSProfile]:
+    """Profiles from an ``offered_qos_profiles`` YAML text (``[]`` for an empty text).
+
+    Raises
+    ------
+    BagError
+        Not YAML, not a list, or a policy value that is not known (the message names ``where``).
+    """
+    import yaml
+
+    if not text or not text.strip():
+        return []
+    try:
+        items = yaml.safe_load(text)
+        if not isinstance(items, list):
+            raise ValueError(f"expected a list of QoS profiles, got {type(items).__name__}")
+        return [qos_from_ros2(d, f"entry {i}") for i, d in enumerate(items)]
+    except (yaml.YAMLError, ValueError) as exc:
+        raise BagError(f"{where}: {exc}") from None
 
 
 class BagRecord(NamedTuple):
@@ -148,7 +189,8 @@ class BagWriter:
     def message_count(self) -> int:
         return self._count
 
-    def write(self, topic: str, msg_class: Any, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+    def write(self, topic: str, msg_class: Any, data: bytes, log_time_ns: int, publish_time_ns: int | None = None,
+              qos: Iterable[QoSProfile | dict] | None = None) -> None:
         """Append one serialised message.
 
         Parameters
@@ -162,6 +204,9 @@ class BagWriter:
             Receive time, ns.
         publish_time_ns : int, optional
             Sensor time (header stamp), ns; defaults to ``log_time_ns``.
+        qos : iterable of QoSProfile (or their ``to_dict()``), optional
+            The QoS offered by the topic's publishers; stored in the channel's metadata
+            (``offered_qos_profiles``) when the topic is first written, ignored after.
 
         Raises
         ------
@@ -180,7 +225,8 @@ class BagWriter:
                 if sid is None:
                     sid = self._writer.register_schema(type_name, SCHEMA_ENCODING, schema_text.encode("utf-8"))
                     self._schemas[type_name + "\0" + schema_text] = sid
-                cid = self._writer.register_channel(topic, MESSAGE_ENCODING, sid)
+                meta = {QOS_KEY: qos_metadata(qos)} if qos else {}
+                cid = self._writer.register_channel(topic, MESSAGE_ENCODING, sid, meta)
                 chan = self._channels[topic] = (cid, type_name)
             elif chan[1] != type_name:
                 raise BagError(f"{self.path}: topic {topic!r} is recorded as {chan[1]}, got a {type_name} message")
@@ -195,11 +241,12 @@ class BagWriter:
             elif self._interval_ns is not None and log_time_ns - self._chunk_start_ns >= self._interval_ns:
                 self._flush_locked()
 
-    def write_message(self, topic: str, msg: Any, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+    def write_message(self, topic: str, msg: Any, log_time_ns: int, publish_time_ns: int | None = None,
+                      qos: Iterable[QoSProfile | dict] | None = None) -> None:
         """Serialise and append a message instance; publish time defaults to its header stamp."""
         if publish_time_ns is None:
             publish_time_ns = _header_stamp_ns(msg)
-        self.write(topic, type(msg), msg.serialize(), log_time_ns, publish_time_ns)
+        self.write(topic, type(msg), msg.serialize(), log_time_ns, publish_time_ns, qos=qos)
 
     def _flush_locked(self) -> None:
         self._writer.flush()  # closes the chunk in progress and flushes the stream
@@ -319,8 +366,11 @@ class BagReader:
         self._scan_chunks = 0
         self.schemas: dict[str, str] = {}  # type name -> schema text
         self.topic_types: dict[str, str] = {}  # topic -> type name
+        self._qos_text: dict[str, str] = {}  # topic -> offered_qos_profiles YAML
         if self._summary is not None:
             for ch in self._summary.channels.values():
+                if ch.metadata.get(QOS_KEY):
+                    self._qos_text[ch.topic] = ch.metadata[QOS_KEY]
                 sc = self._summary.schemas.get(ch.schema_id)
                 if sc is not None:
                     self.topic_types[ch.topic] = sc.name
@@ -388,6 +438,8 @@ class BagReader:
                         schemas[r.id] = r
                     elif isinstance(r, Channel):
                         channels[r.id] = r
+                        if r.metadata.get(QOS_KEY):
+                            self._qos_text[r.topic] = r.metadata[QOS_KEY]
                         sc = schemas.get(r.schema_id)
                         if sc is not None:
                             self.topic_types[r.topic] = sc.name
@@ -400,6 +452,16 @@ class BagReader:
                         yield BagRecord(ch.topic, sc.name if sc else "", r.data, r.log_time, r.publish_time)
                     elif isinstance(r, Footer):
                         return
+
+    def qos_of(self, topic: str) -> list[QoSProfile]:
+        """The QoS profiles recorded for ``topic`` (``[]`` if the recording has none, e.g. an older file).
+
+        Raises
+        ------
+        BagError
+            The stored ``offered_qos_profiles`` cannot be read (names the file and topic).
+        """
+        return parse_qos_metadata(self._qos_text.get(topic, ""), f"{self.path}: topic {topic!r} offered_qos_profiles")
 
     def schema_of(self, type_name: str) -> str:
         """The schema text stored for a type."""
@@ -458,7 +520,8 @@ def recover(src: str | Path, dst: str | Path, compression: str = "zstd") -> int:
     try:
         with BagWriter(tmp, compression=compression, chunk_interval_s=None) as out:
             for rec in reader._scan():  # linear, CRC-checked, stops at the first damage even if indexed
-                out.write(rec.topic, (rec.type, reader.schemas.get(rec.type, "")), rec.data, rec.log_time_ns, rec.publish_time_ns)
+                out.write(rec.topic, (rec.type, reader.schemas.get(rec.type, "")), rec.data, rec.log_time_ns,
+                          rec.publish_time_ns, qos=reader.qos_of(rec.topic))
                 n += 1
         os.replace(tmp, dst)
     finally:

@@ -120,7 +120,8 @@ def _cmd_record(args) -> int:
                     log.warning("topic '%s' has no known type; its messages are not recorded", topic)
                 return
             try:
-                bag.write(topic, (type_name, schema), data, recv_ns, header_stamp_ns(schema, data))
+                bag.write(topic, (type_name, schema), data, recv_ns, header_stamp_ns(schema, data),
+                          qos=node._topic_qos(topic))
             except BagError as exc:  # a topic whose type changed (a node restarted with another type)
                 if topic not in state["refused"]:
                     state["refused"].add(topic)
@@ -206,7 +207,9 @@ def _cmd_play(args) -> int:
             if wanted is not None and topic not in wanted:
                 continue
             out = remaps.get(topic, topic)
-            pubs[topic] = node.create_publisher(_Advertised(info.type, reader.schema_of(info.type)), out, args.qos_depth)
+            offered = reader.qos_of(topic)  # as recorded (rosbag2 offers the first one too)
+            qos = offered[0] if offered else args.qos_depth
+            pubs[topic] = node.create_publisher(_Advertised(info.type, reader.schema_of(info.type)), out, qos)
         if args.wait_for_subscribers > 0:
             deadline = time.monotonic() + args.wait_for_subscribers
             unheard = list(pubs.values())

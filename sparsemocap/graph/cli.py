@@ -430,7 +430,7 @@ def register(subparsers) -> None:
     p.set_defaults(func=_cmd_run)
 
     p = _common(subparsers.add_parser(
-        "daemon", help="run the graph daemon (proxy + registry) in the foreground",
+        "daemon", help="run the graph daemon (registry + proxy) in the foreground",
         description="Run the graph daemon every node connects to. Binds IPC or loopback only unless "
                     "--keys is given; removes its IPC files on SIGINT/SIGTERM."))
     p.add_argument("--bind", default=None, help="address to bind, e.g. tcp://0.0.0.0:7400 (needs --keys)")

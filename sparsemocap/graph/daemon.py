@@ -1,15 +1,26 @@
-"""The graph daemon: one per graph, an XSUB/XPUB proxy plus the registry.
+"""The graph daemon: one per graph, the registry plus an XSUB/XPUB proxy.
 
-Every node connects here; no node knows another's address. The daemon
+Every node connects here; no node is configured with another's address. Data goes peer to
+peer (see :mod:`sparsemocap.graph.transport`): the registry tells subscribers where the
+publishers of their topics are, and pushes ``peer`` (a publisher's data endpoint) to every
+node subscribed to a topic when a publisher of it is advertised, and ``peer_gone`` when a
+node leaves. The daemon
 
-- forwards data from publishers (its XSUB, subscribed to everything, so publishers never
-  filter) to subscribers (its XPUB, verbose) with ``zmq.proxy`` in a thread: the data
-  path is libzmq's C loop, no Python per message;
+- hands out data endpoints: ``check``/``subscribe`` replies carry ``peers`` ({node_id:
+  endpoint} of the topic's publishers, every publisher for a subscription of everything),
+  ``advertise`` replies carry ``subscribers`` (node ids that will connect), so
+  ``create_publisher`` can wait for them;
+- forgets nodes whose process is gone (same host: a dead pid, checked when peers are
+  handed out; otherwise no heartbeat for ``EXPIRY_S``) and removes the IPC data endpoint a
+  killed node left behind, and at shutdown every one whose process is gone;
+- forwards what is sent into its XSUB (publishers of a CURVE graph, which keep the data on
+  the proxy; foreign PUB sockets) to subscribers (its XPUB, verbose) with ``zmq.proxy`` in
+  a thread;
 - answers each subscription-ack probe (``\\0ack/<node>/<k>``): an internal XPUB connected
   to the proxy's XSUB sees every subscription after the proxy's XPUB has installed it and
   answers through the proxy, so ``create_subscription`` returns only once it is live;
-- answers each publisher hello (``\\0hello``), so ``create_publisher`` returns only once
-  the publisher's messages reach the proxy;
+- answers each proxy-mode publisher hello (``\\0hello``), so ``create_publisher`` returns
+  only once the publisher's messages reach the proxy;
 - runs the registry (ROUTER): nodes say hello, advertise publishers and subscriptions
   with type name, type hash, schema and QoS, heartbeat, and ask for the graph;
   a publisher or subscription whose type hash differs from the topic's is refused;
@@ -35,7 +46,9 @@ Run it with ``sparsemocap daemon``; it removes its IPC files on SIGINT/SIGTERM.
 from __future__ import annotations
 
 import logging
+import os
 import signal
+import socket
 import sys
 import threading
 import time
@@ -46,7 +59,7 @@ import zmq
 
 from sparsemocap.graph import transport
 from sparsemocap.graph.security import CurveKeys, is_loopback_address
-from sparsemocap.graph.transport import ACK_PREFIX, HELLO_TOPIC, Endpoints, decode, encode, endpoints
+from sparsemocap.graph.transport import ACK_PREFIX, HELLO_TOPIC, PEER_PREFIX, SEP, Endpoints, decode, encode, endpoints
 
 __all__ = ["GraphDaemon", "DaemonError", "daemon_command", "is_running", "request", "HEARTBEAT_S", "EXPIRY_S"]
 
@@ -114,6 +127,7 @@ class _NodeRecord:
         self.pid = info.get("pid")
         self.host = info.get("host", "")
         self.ident = ident
+        self.endpoint: str | None = None  # data endpoint (XPUB) once it publishes peer to peer
         self.last_seen = time.monotonic()
         self.pubs: dict[str, dict] = {}   # pub_id (str) -> registration
         self.subs: dict[str, dict] = {}   # sub_id -> registration
@@ -121,7 +135,20 @@ class _NodeRecord:
     def describe(self) -> dict:
         return {"node_id": self.node_id, "name": self.name, "pid": self.pid, "host": self.host,
                 "publishers": [{k: p[k] for k in ("topic", "type", "qos")} for p in self.pubs.values()],
-                "subscriptions": [{k: s.get(k) for k in ("topic", "type", "qos", "all")} for s in self.subs.values()]}
+                "subscriptions": [{k: s.get(k) for k in ("topic", "type", "qos", "all")} for s in self.subs.values()],
+                "endpoint": self.endpoint}
+
+    def alive(self) -> bool:
+        """False only if the node ran on this host and its process is gone."""
+        if not self.pid or self.host != socket.gethostname():
+            return True
+        try:
+            os.kill(int(self.pid), 0)
+        except ProcessLookupError:
+            return False
+        except (PermissionError, ValueError, OverflowError):
+            pass
+        return True
 
 
 class GraphDaemon:
@@ -224,6 +251,9 @@ class GraphDaemon:
                     (self.ep.ipc_dir / name).unlink()
                 except FileNotFoundError:
                     pass
+            for rec in list(getattr(self, "nodes", {}).values()):
+                if not rec.alive():
+                    self._unlink_endpoint(rec)
             try:
                 self.ep.ipc_dir.rmdir()
             except OSError:
@@ -281,8 +311,9 @@ class GraphDaemon:
                 frames = self.hellos.recv_multipart(zmq.NOBLOCK)
             except zmq.Again:
                 return
-            if len(frames) > 1:
-                rec = self.nodes.get(frames[1].decode(errors="replace"))
+            nid = frames[0][len(HELLO_TOPIC) + 1:]
+            if frames[0][len(HELLO_TOPIC):len(HELLO_TOPIC) + 1] == SEP:
+                rec = self.nodes.get(nid.decode(errors="replace"))
                 if rec is not None:
                     self._push(rec, {"op": "pub_ready"})
 
@@ -293,7 +324,7 @@ class GraphDaemon:
             except zmq.Again:
                 return
             if msg[:1] == b"\x01" and msg[1:].startswith(ACK_PREFIX):
-                self.tap.send_multipart([msg[1:], b""])
+                self.tap.send(msg[1:] + SEP)
 
     # -- registry ----------------------------------------------------------------------------
     def _push(self, rec: _NodeRecord, msg: dict) -> None:
@@ -394,16 +425,25 @@ class GraphDaemon:
             if err:
                 return self._reply(ident, req, error=err)
             rec.pubs[req["id"]] = req
-            return self._reply(ident, req, ok=True)
+            if req.get("endpoint"):
+                rec.endpoint = req["endpoint"]
+            subscribers = self._subscribers_of(req["topic"])
+            self._reply(ident, req, ok=True, subscribers=[r.node_id for r in subscribers])
+            if rec.endpoint:
+                for other in subscribers:
+                    self._push(other, {"op": "peer", "node_id": rec.node_id, "endpoint": rec.endpoint})
+            return
         if op == "check":
             err = self._check_type(rec, req, "subscription")
-            return self._reply(ident, req, **({"error": err} if err else {"ok": True}))
+            if err:
+                return self._reply(ident, req, error=err)
+            return self._reply(ident, req, ok=True, peers=self._peers_of(req))
         if op == "subscribe":
             err = self._check_type(rec, req, "subscription")
             if err:
                 return self._reply(ident, req, error=err)
             rec.subs[req["id"]] = req
-            self._reply(ident, req, ok=True)
+            self._reply(ident, req, ok=True, peers=self._peers_of(req))
             return self._request_replay(req)
         if op == "unadvertise":
             rec.pubs.pop(req.get("id"), None)
@@ -413,6 +453,35 @@ class GraphDaemon:
             return self._reply(ident, req, ok=True)
         return self._reply(ident, req, error=f"unknown op {op!r}")
 
+    def _subscribers_of(self, topic: str) -> list[_NodeRecord]:
+        """Nodes with a subscription of ``topic`` (or of everything)."""
+        return [r for r in self._alive_nodes()
+                if any(s.get("all") or s["topic"] == topic for s in r.subs.values())]
+
+    def _peers_of(self, sub: dict) -> dict[str, str]:
+        """``{node_id: data endpoint}`` of the live publishers a subscription must connect to."""
+        return {r.node_id: r.endpoint for r in self._alive_nodes() if r.endpoint and r.pubs and (
+                sub.get("all") or any(p["topic"] == sub["topic"] for p in r.pubs.values()))}
+
+    def _alive_nodes(self) -> list[_NodeRecord]:
+        # A killed node must not be handed out as a peer for EXPIRY_S: connecting to it is
+        # harmless, but a new subscriber would wait for its ack.
+        for rec in [r for r in self.nodes.values() if not r.alive()]:
+            log.warning("node %s (pid %s) is gone; removed", rec.name, rec.pid)
+            self._remove_node(rec.node_id)
+        return list(self.nodes.values())
+
+    def _unlink_endpoint(self, rec: _NodeRecord) -> None:
+        """Remove the IPC file of a node that cannot remove it itself any more (killed)."""
+        if self.ep.ipc_dir is None or not rec.endpoint or not rec.endpoint.startswith("ipc://"):
+            return
+        path = Path(rec.endpoint[len("ipc://"):])
+        if path.parent == self.ep.ipc_dir and path.name.startswith(PEER_PREFIX):
+            try:
+                path.unlink()
+            except FileNotFoundError:
+                pass
+
     def _remove_node(self, nid: str) -> None:
         rec = self.nodes.pop(nid, None)
         if rec is None:
@@ -420,6 +489,11 @@ class GraphDaemon:
         log.info("node %s left", rec.name)
         if self.round_pending is not None:
             self.round_pending.discard(nid)
+        if rec.endpoint:
+            if not rec.alive():
+                self._unlink_endpoint(rec)
+            for other in self.nodes.values():
+                self._push(other, {"op": "peer_gone", "node_id": nid, "endpoint": rec.endpoint})
 
     def _graph_view(self, topic: str | None = None) -> dict:
         topics: dict[str, dict] = {}

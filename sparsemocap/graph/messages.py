@@ -495,6 +495,8 @@ class Message:
     # Filled by the codec compiler (sparsemocap.graph.cdr).
     _enc_top = None
     _dec_top = None
+    _deserialize = None
+    _pack_frame = None  # one-struct encoder (classes without arrays of strings or messages)
 
     def __init__(self, **kwargs: Any) -> None:  # replaced by a compiled __init__ per class
         raise TypeError("use a generated message class")
@@ -508,6 +510,9 @@ class Message:
         MessageFieldError
             If a field holds a value that does not fit it (path, expected, got).
         """
+        pack = type(self)._pack_frame
+        if pack is not None:
+            return pack(self, self._type, b"")
         parts = [b"\x00\x01\x00\x00"]
         type(self)._enc_top(self, parts, 0, self._type)
         return b"".join(parts)
@@ -525,8 +530,7 @@ class Message:
         MessageDecodeError
             For any malformed, truncated or over-long input.
         """
-        from sparsemocap.graph import cdr
-        return cdr.decode(cls, data)
+        return cls._deserialize(data)
 
     # ---- plain data
     def to_dict(self) -> dict[str, Any]:

@@ -1,4 +1,4 @@
-"""The Node base class (rclpy names) over the graph daemon's proxy and registry.
+"""The Node base class (rclpy names): peer-to-peer data, discovery through the graph daemon.
 
 A node wires itself in ``__init__`` and then spins::
 
@@ -11,17 +11,29 @@ A node wires itself in ``__init__`` and then spins::
 A node is single-threaded: callbacks, timers and registry traffic all run inside
 :meth:`spin_once`; call its methods from that one thread only.
 
-Sockets: one PUB (to the proxy's XSUB), one SUB (from the proxy's XPUB) and one DEALER
-(to the registry) per node; all closed with linger 0 by :meth:`destroy_node`.
+Sockets per node: one DEALER (to the registry); one SUB, connected to the daemon's proxy
+(XPUB) and to the data endpoint of every publisher of the node's topics, as the registry
+reports them; and, once the node publishes, one XPUB bound to its own data endpoint
+(``ipc://GRAPHDIR/p-<node_id>``; in a CURVE graph a PUB connected to the proxy instead — see
+:mod:`sparsemocap.graph.transport`). All closed with linger 0 by :meth:`destroy_node`, which
+also removes the node's IPC file.
+
+Timing of discovery (what a caller can rely on): ``create_subscription`` returns once every
+publisher known to the registry (and the proxy) has installed the subscription;
+``create_publisher`` returns once every node then subscribed to the topic has connected
+(each waited for at most ``PEER_WAIT_S``: a node busy outside ``spin`` cannot answer; it
+then connects when it next spins, and misses what was published meanwhile).
 """
 
 from __future__ import annotations
 
 import collections
 import logging
+import math
 import os
 import random
 import socket
+import threading
 import time
 import uuid
 import weakref
@@ -38,21 +50,28 @@ from sparsemocap.graph.params import (ParameterError, coerce_parameter, load_par
                                       unknown_parameters_message)
 from sparsemocap.graph.qos import RELIABLE_QUEUE, QoSProfile, ReliabilityPolicy, as_qos
 from sparsemocap.graph.security import keys_from_env
-from sparsemocap.graph.transport import ACK_PREFIX, FLAG_BARRIER, HEADER, HELLO_TOPIC, decode, encode, endpoints
+from sparsemocap.graph.transport import (ACK_PREFIX, FLAG_BARRIER, HEADER, HELLO_TOPIC, SEP, decode, direct_data, encode,
+                                         endpoints)
 
-# Plain ints: pyzmq's send_multipart/recv_multipart rebuild IntFlag values per frame,
-# which costs more than the send itself on the 100 Hz x 4 sensor path.
-_SNDMORE = int(zmq.SNDMORE)
+# A plain int: pyzmq rebuilds IntFlag values per call, which costs more than a small recv.
 _NOBLOCK = int(zmq.NOBLOCK)
-_RCVMORE = int(zmq.RCVMORE)
 
 __all__ = ["Node", "NodeOptions", "Publisher", "Subscription", "Timer", "GraphError", "DaemonNotRunning",
            "TypeMismatchError", "ConfigurationError", "ParameterError", "InvalidNameError"]
 
 REQUEST_TIMEOUT_S = 5.0
+#: How long subscription and publisher set-up wait for peers to answer; a subscriber node
+#: that did not is not waited for again by this node for SLOW_PEER_S (it is busy).
+PEER_WAIT_S = 1.0
+SLOW_PEER_S = 10.0
+_HDR = HEADER.size
+_CDR_LE = b"\x00\x01\x00\x00"  # CDR encapsulation header (Message.serialize writes the same)
+_ACK_LEN = len(ACK_PREFIX)
 
 #: Nodes not yet destroyed, so a runner can clean up one whose subclass ``__init__`` raised.
 live_nodes: "weakref.WeakSet[Node]" = weakref.WeakSet()
+#: The same, by node id: nodes of one thread serve each other's handshakes (see ``_local``).
+_nodes_by_id: "weakref.WeakValueDictionary[str, Node]" = weakref.WeakValueDictionary()
 
 
 class GraphError(RuntimeError):
@@ -84,6 +103,8 @@ class Publisher:
     def __init__(self, node: "Node", msg_class, topic: str, qos: QoSProfile, pub_id: int):
         self.node, self.msg_class, self.topic, self.qos, self.pub_id = node, msg_class, topic, qos, pub_id
         self._topic_b = topic.encode()
+        self._prefix = self._topic_b + SEP
+        self._pack = HEADER.pack
         # transient local: the publisher keeps its history and replays it when asked (as ROS 2 does)
         self._history = collections.deque(maxlen=qos.depth) if qos.latched else None
         self.seq = 0
@@ -103,34 +124,44 @@ class Publisher:
             A field value does not fit (the message names the topic and the field).
         """
         cls = self.msg_class
-        if isinstance(cls, type) and not isinstance(msg, cls):
+        if type(msg) is not cls and isinstance(cls, type) and not isinstance(msg, cls):
             raise TypeError(f"topic '{self.topic}': expected {getattr(cls, '_type', cls.__name__)}, "
                             f"got {getattr(msg, '_type', type(msg).__name__)}")
+        # The hot path of every typed publisher: the envelope and the CDR encoding are
+        # joined once into the frame (what Message.serialize does, plus our header).
+        seq = self.seq + 1
+        head = self._prefix + self._pack(self.pub_id, seq, time.time_ns(), 0)
         try:
-            data = msg.serialize()
+            pack = type(msg)._pack_frame
+            if pack is not None:
+                frame = pack(msg, msg._type, head)
+            else:
+                parts = [head, _CDR_LE]
+                type(msg)._enc_top(msg, parts, 0, msg._type)
+                frame = b"".join(parts)
         except Exception as exc:
             raise _with_topic(exc, self.topic) from exc
-        self.publish_raw(data)
+        self.seq = seq
+        self.node._pub.send(frame)
+        if self._history is not None:
+            self._history.append(frame)
 
     def publish_raw(self, data: bytes, stamp_ns: int | None = None) -> None:
         """Send already-serialized bytes (for players); ``stamp_ns`` defaults to now."""
         self.seq += 1
-        header = HEADER.pack(self.pub_id, self.seq, time.time_ns() if stamp_ns is None else stamp_ns, 0)
-        self._send(header, data)
+        frame = self._prefix + self._pack(self.pub_id, self.seq, time.time_ns() if stamp_ns is None else stamp_ns,
+                                          0) + data
+        self.node._pub.send(frame)
         if self._history is not None:
-            self._history.append((header, data))
-
-    def _send(self, header: bytes, data: bytes) -> None:
-        sock = self.node._pub
-        sock.send(self._topic_b, _SNDMORE)
-        sock.send(header + data)
+            self._history.append(frame)
 
     def _replay(self) -> None:
-        for header, data in self._history or ():
-            self._send(header, data)
+        for frame in self._history or ():
+            self.node._pub.send(frame)
 
     def _barrier(self, round_: int) -> None:
-        self._send(HEADER.pack(self.pub_id, self.seq, time.time_ns(), FLAG_BARRIER), round_.to_bytes(8, "little"))
+        self.node._pub.send(self._prefix + HEADER.pack(self.pub_id, self.seq, time.time_ns(), FLAG_BARRIER)
+                            + round_.to_bytes(8, "little"))
 
     def get_subscription_count(self) -> int:
         """Subscriptions on this topic known to the registry (all nodes, this one included)."""
@@ -163,24 +194,31 @@ class Subscription:
         self.dropped = 0
         self.decode_errors: collections.Counter = collections.Counter()
         self._warned_drop = False
+        # fast decoder that reads the payload in place in the transport frame (generated classes)
+        self._decode = getattr(msg_class, "_deserialize", None) or (
+            lambda frame, start, _cls=msg_class: _cls.deserialize(frame[start:]))
 
     @property
     def topic_name(self) -> str | None:
         return self.topic
 
-    def _offer(self, topic: bytes, pub_id: int, seq: int, data: bytes, recv_ns: int) -> None:
-        last = self._last.get(pub_id)
-        if last is not None and seq <= last:
+    def _offer(self, topic: bytes, pub_id: int, seq: int, frame: bytes, start: int, recv_ns: int) -> None:
+        """Queue a message: ``frame[start:]`` is its CDR payload (sliced only if a raw callback wants it)."""
+        if seq <= self._last.get(pub_id, -1):
             return  # a latched replay we already had
         self._last[pub_id] = seq
         self.received += 1
         if len(self.queue) == self.queue.maxlen:
-            self.dropped += 1
-            if self.qos.reliability is ReliabilityPolicy.RELIABLE and not self._warned_drop:
-                self._warned_drop = True
-                self.node.get_logger().warning("topic '%s': subscriber queue full (%d); dropping oldest messages",
-                                               self.topic, self.queue.maxlen)
-        self.queue.append((topic, pub_id, data, recv_ns))
+            self._overflow()
+        self.queue.append((topic, pub_id, frame, start, recv_ns))
+
+    def _overflow(self) -> None:
+        """The queue is full: the append about to happen drops the oldest message."""
+        self.dropped += 1
+        if self.qos.reliability is ReliabilityPolicy.RELIABLE and not self._warned_drop:
+            self._warned_drop = True
+            self.node.get_logger().warning("topic '%s': subscriber queue full (%d); dropping oldest messages",
+                                           self.topic, self.queue.maxlen)
 
     def _bad(self, topic: bytes, pub_id: int, why: str) -> None:
         self.decode_errors[pub_id] += 1
@@ -191,18 +229,43 @@ class Subscription:
                                            peer, why)
 
     def _deliver(self, item) -> None:
-        topic, pub_id, data, recv_ns = item
+        topic, pub_id, frame, start, recv_ns = item
         if self.raw:
-            name = topic.decode()
+            name = topic.decode(errors="replace")
             type_name, schema = self.node._topic_type(name)
-            self.callback(name, type_name, schema, data, recv_ns)
+            self.callback(name, type_name, schema, frame[start:], recv_ns)
             return
         try:
-            msg = self.msg_class.deserialize(data)
+            msg = self._decode(frame, start)
         except Exception as exc:  # any decoding failure of foreign bytes: drop, count, keep running
             self._bad(topic, pub_id, f"{type(exc).__name__}: {exc}")
             return
         self.callback(msg)
+
+    def _deliver_all(self, n: int) -> int:
+        """Deliver up to ``n`` queued messages (the loop of ``_deliver``, kept local for speed)."""
+        if self.raw:
+            q = self.queue
+            for i in range(n):
+                if not q or self.node._shutdown:
+                    return i
+                self._deliver(q.popleft())
+            return n
+        popleft, decode, callback, node = self.queue.popleft, self._decode, self.callback, self.node
+        for i in range(n):
+            if node._shutdown:
+                return i
+            try:
+                topic, pub_id, frame, start, _ = popleft()
+            except IndexError:  # a callback destroyed or drained us
+                return i
+            try:
+                msg = decode(frame, start)
+            except Exception as exc:  # any decoding failure of foreign bytes: drop, count, keep running
+                self._bad(topic, pub_id, f"{type(exc).__name__}: {exc}")
+                continue
+            callback(msg)
+        return n
 
     def destroy(self) -> None:
         self.node.destroy_subscription(self)
@@ -263,6 +326,7 @@ class Node:
         self._ep = endpoints(options.graph)
         self._keys = keys_from_env() if self._ep.ipc_dir is None else None
         self._node_id = uuid.uuid4().hex[:16]
+        self._thread = threading.get_ident()
         self._nid_b = self._node_id.encode()
         self._ctx = zmq.Context.instance()
         self._closed = False
@@ -274,6 +338,7 @@ class Node:
         self._subs: dict[str, Subscription] = {}
         self._by_topic: dict[bytes, list[Subscription]] = {}
         self._all_subs: list[Subscription] = []
+        self._targets: dict[bytes, list[Subscription]] = {}
         self._sub_refs: collections.Counter = collections.Counter()
         self._timers: list[Timer] = []
         self._sync = 0
@@ -282,9 +347,15 @@ class Node:
         self._expect: set[int] = set()
         self._barrier_seqs: dict[str, int] = {}
         self._barriers_seen: dict[int, int] = {}
-        self._type_cache: dict[str, tuple[str, str, float]] = {}
+        self._type_cache: dict[str, tuple[str, str, float, list]] = {}
         self._reregistering = False
         self._async_rids: set[int] = set()
+        self._direct = direct_data(self._ep, self._keys)
+        self._endpoint: str | None = None       # our data endpoint (direct mode, once publishing)
+        self._peers: dict[str, str] = {}          # node_id -> data endpoint our SUB is connected to
+        self._peer_acks: dict[str, int] = {}      # node_id -> highest ack marker it answered
+        self._hi_seen: collections.Counter = collections.Counter()  # subscriber node_id -> markers seen
+        self._slow_peers: dict[str, float] = {}  # subscriber node_id -> until when we do not wait for it
 
         self._dealer = self._socket(zmq.DEALER)
         self._dealer.connect(self._ep.connect("registry"))
@@ -295,6 +366,8 @@ class Node:
         self._poller = zmq.Poller()
         self._poller.register(self._sub, zmq.POLLIN)
         self._poller.register(self._dealer, zmq.POLLIN)
+        self._req_poller = zmq.Poller()  # while waiting for a registry reply: registry and our XPUB
+        self._req_poller.register(self._dealer, zmq.POLLIN)
         try:
             self._hello(first=True)
         except Exception:
@@ -302,6 +375,7 @@ class Node:
             raise
         self._next_heartbeat = time.monotonic() + HEARTBEAT_S
         live_nodes.add(self)
+        _nodes_by_id[self._node_id] = self
 
     # -- identity ----------------------------------------------------------------------------
     def get_name(self) -> str:
@@ -398,8 +472,11 @@ class Node:
             if left <= 0:
                 raise GraphError(f"the graph daemon at {self._ep.graph} did not answer '{msg['op']}' "
                                  f"within {timeout:g} s")
-            if self._dealer.poll(int(left * 1000) + 1):
-                self._drain_dealer()
+            for sock, _ in self._req_poller.poll(int(left * 1000) + 1):
+                if sock is self._dealer:
+                    self._drain_dealer()
+                else:
+                    self._drain_xpub()
         reply = self._replies.pop(rid)
         if reply.get("error") == "unknown_node" and msg["op"] != "hello" and not self._reregistering:
             # the daemon restarted, or dropped us after a long silence (EXPIRY_S): join again, retry
@@ -430,6 +507,10 @@ class Node:
                 for p in self._publishers:
                     if str(p.pub_id) == msg.get("id"):
                         p._replay()
+            elif op == "peer":
+                self._connect_peers({msg.get("node_id"): msg.get("endpoint")}, announce=True)
+            elif op == "peer_gone":
+                self._disconnect_peer(msg.get("node_id"))
             elif op == "pub_ready":
                 self._pub_ready = True
             elif op == "log":
@@ -464,15 +545,20 @@ class Node:
             self._logger.info("re-registering with the graph daemon at %s", self._ep.graph)
             self._hello()
             self._barriers_seen.clear()  # a new daemon counts its rounds from 1 again
-            if self._pub is not None:  # the proxy is new: make sure our PUB reaches it again
+            if self._pub is not None and not self._direct:  # the proxy is new: make sure our PUB reaches it
                 self._pub_ready = False
                 self._pub_handshake()
-            if self._subs:
-                self._sync_subscriptions()
+            if self._pub is not None and self._direct and self._ep.ipc_dir is not None and \
+                    not os.path.exists(self._endpoint[len("ipc://"):]):
+                self._rebind_pub()  # the new daemon's folder lost our socket file
             for p in self._publishers:
                 self._request(self._advertise_msg(p))
+            if self._subs:
+                for s in self._subs.values():
+                    self._connect_peers(self._request(dict(self._subscribe_msg(s), op="check")).get("peers") or {})
+                self._sync_subscriptions(set(self._peers))
             for s in self._subs.values():
-                self._request(self._subscribe_msg(s))
+                self._connect_peers(self._request(self._subscribe_msg(s)).get("peers") or {}, announce=True)
         except GraphError as exc:
             self._logger.warning("could not re-register: %s", exc)
         finally:
@@ -489,10 +575,38 @@ class Node:
     def _ensure_pub(self) -> None:
         if self._pub is not None:
             return
+        if self._direct:
+            self._rebind_pub()
+            return
         self._pub = self._socket(zmq.PUB)
         self._pub.sndhwm = HWM
         self._pub.connect(self._ep.connect("xsub"))
         self._pub_handshake()
+
+    def _rebind_pub(self) -> None:
+        """Bind (again) our data endpoint: an XPUB, so we see who subscribes (acks, replay)."""
+        if self._pub is not None:
+            self._poller.unregister(self._pub)
+            self._req_poller.unregister(self._pub)
+            self._pub.close(0)
+        pub = self._socket(zmq.XPUB)
+        pub.sndhwm = HWM
+        pub.setsockopt(zmq.XPUB_VERBOSE, 1)  # every subscriber's markers, not only the first
+        addr = self._endpoint if self._endpoint and self._ep.ipc_dir is not None else self._ep.data_bind(self._node_id)
+        try:
+            if addr.startswith("ipc://"):
+                try:
+                    os.unlink(addr[len("ipc://"):])  # our own stale file (rebinding after a daemon restart)
+                except FileNotFoundError:
+                    pass
+            pub.bind(addr)
+        except zmq.ZMQError as exc:
+            pub.close(0)
+            raise GraphError(f"cannot bind this node's data endpoint {addr}: {exc}") from None
+        self._pub = pub
+        self._endpoint = pub.last_endpoint.decode()
+        self._poller.register(pub, zmq.POLLIN)
+        self._req_poller.register(pub, zmq.POLLIN)
 
     def _pub_handshake(self) -> None:
         # PUB drops until connected: send hellos until the proxy reports one (no sleep-and-hope).
@@ -500,15 +614,33 @@ class Node:
         while not self._pub_ready:
             if time.monotonic() > deadline:
                 raise GraphError(f"the graph daemon's proxy at {self._ep.xsub} did not see this node's publisher")
-            self._pub.send_multipart([HELLO_TOPIC, self._nid_b])
+            self._pub.send(HELLO_TOPIC + SEP + self._nid_b)
             if self._dealer.poll(20):
                 self._drain_dealer()
+
+    def _drain_xpub(self) -> None:
+        """Subscriptions arriving at our XPUB: answer ack markers, count who has connected."""
+        if not self._direct or self._pub is None:
+            return
+        pub = self._pub
+        for _ in range(1000):
+            try:
+                msg = pub.recv(_NOBLOCK)
+            except zmq.Again:
+                return
+            if msg[:1] == b"\x01" and msg[1:_ACK_LEN + 1] == ACK_PREFIX:
+                marker = msg[1:]
+                self._hi_seen[marker[_ACK_LEN:].split(b"/", 1)[0].decode(errors="replace")] += 1
+                try:
+                    pub.send(marker + SEP + self._nid_b, _NOBLOCK)
+                except zmq.ZMQError:
+                    pass
 
     def _advertise_msg(self, p: Publisher) -> dict:
         cls = p.msg_class
         return {"op": "advertise", "id": str(p.pub_id), "topic": p.topic, "type": getattr(cls, "_type", None),
                 "hash": getattr(cls, "_type_hash", None), "schema": getattr(cls, "_schema_text", None),
-                "qos": p.qos.to_dict()}
+                "qos": p.qos.to_dict(), "endpoint": self._endpoint}
 
     def create_publisher(self, msg_class, topic: str, qos: QoSProfile | int = 10) -> Publisher:
         """Advertise ``topic`` with ``msg_class``.
@@ -524,10 +656,29 @@ class Node:
         name = self.resolve_topic_name(topic)
         self._ensure_pub()
         pub = Publisher(self, msg_class, name, as_qos(qos), random.getrandbits(63) | 1)
+        seen = dict(self._hi_seen)
         reply = self._request(self._advertise_msg(pub))
         if reply.get("error"):
             raise TypeMismatchError(reply["error"])
         self._publishers.append(pub)
+        if self._direct:
+            # The registry told the topic's subscribers about us; each announces itself with a
+            # marker after its subscriptions, so once we have seen it, it gets what we publish.
+            now = time.monotonic()
+            waiting = {n for n in reply.get("subscribers") or () if self._slow_peers.get(n, 0.0) < now}
+            for other in self._local(waiting):
+                other._connect_peers({self._node_id: self._endpoint}, announce=True)
+            deadline = now + PEER_WAIT_S
+            while waiting:
+                waiting = {n for n in waiting if self._hi_seen[n] <= seen.get(n, 0)}
+                if not waiting or time.monotonic() > deadline:
+                    break
+                self._serve(20)
+            if waiting:
+                self._logger.debug("topic '%s': %d subscriber node(s) did not connect within %g s (busy?); "
+                                   "they will when they next spin", name, len(waiting), PEER_WAIT_S)
+                until = time.monotonic() + SLOW_PEER_S
+                self._slow_peers.update((n, until) for n in waiting)
         return pub
 
     def destroy_publisher(self, pub: Publisher) -> None:
@@ -544,31 +695,90 @@ class Node:
                 "schema": getattr(cls, "_schema_text", None) if cls is not None else None,
                 "qos": s.qos.to_dict(), "raw": s.raw}
 
-    def _sync_subscriptions(self) -> None:
-        """Wait until the proxy has installed every subscription of this node (hello/ack handshake)."""
+    def _marker(self) -> tuple[int, bytes]:
         k = self._sync = self._sync + 1
-        ack = ACK_PREFIX + self._nid_b + b"/" + str(k).encode()
+        return k, ACK_PREFIX + self._nid_b + b"/" + str(k).encode()
+
+    def _sync_subscriptions(self, peers: set[str] = frozenset()) -> None:
+        """Wait until the proxy and each publisher node in ``peers`` have installed every subscription
+        of this node (marker/ack handshake; see :mod:`sparsemocap.graph.transport`).
+
+        Raises GraphError if the proxy does not answer; a peer that does not answer within
+        ``PEER_WAIT_S`` (busy, or just died) is only logged.
+        """
+        k, ack = self._marker()
         self._sub.subscribe(ack)
-        deadline = time.monotonic() + REQUEST_TIMEOUT_S
+        now = time.monotonic()
+        deadline, peer_deadline = now + REQUEST_TIMEOUT_S, now + PEER_WAIT_S
         try:
-            while self._acked < k:
+            while True:
+                waiting = [n for n in peers if n in self._peers and self._peer_acks.get(n, 0) < k]
+                if self._acked >= k and (not waiting or time.monotonic() > peer_deadline):
+                    break
                 if time.monotonic() > deadline:
                     raise GraphError(f"the graph daemon's proxy at {self._ep.xpub} did not acknowledge a subscription")
-                for sock, _ in self._poller.poll(50):
-                    if sock is self._sub:
-                        self._drain_sub()
-                    else:
-                        self._drain_dealer()
+                for other in self._local(waiting):
+                    other._drain_xpub()
+                self._serve(20 if not waiting else 2)
+            if waiting:
+                self._logger.debug("%d publisher node(s) did not acknowledge a subscription within %g s",
+                                   len(waiting), PEER_WAIT_S)
         finally:
             self._sub.unsubscribe(ack)
 
+    def _local(self, nids) -> list["Node"]:
+        """Other live nodes among ``nids`` that run in this thread.
+
+        A peer handshake needs the other side to read its sockets; a node of this thread
+        cannot while we wait (tests, and programs that build several nodes and spin them in
+        turn), so we do its part: it is single-threaded and this is its thread.
+        """
+        me = self._thread
+        return [n for n in (_nodes_by_id.get(i) for i in nids)
+                if n is not None and n is not self and not n._closed and n._thread == me]
+
+    def _connect_peers(self, peers: dict, announce: bool = False) -> set[str]:
+        """Connect our SUB to publishers' data endpoints (``{node_id: endpoint}``); the new ones' ids.
+
+        ``announce``: also send a marker to all of them (after our subscriptions, on the same
+        pipes), so a publisher waiting in ``create_publisher`` knows we are connected.
+        """
+        new = set()
+        for nid, endpoint in peers.items():
+            if not nid or not endpoint or self._peers.get(nid) == endpoint:
+                continue
+            if nid in self._peers:
+                self._disconnect_peer(nid)
+            try:
+                self._sub.connect(endpoint)
+            except zmq.ZMQError as exc:
+                self._logger.warning("cannot connect to the data endpoint %s of node %s: %s", endpoint, nid, exc)
+                continue
+            self._peers[nid] = endpoint
+            new.add(nid)
+        if announce and peers:
+            _, marker = self._marker()
+            self._sub.subscribe(marker)
+            self._sub.unsubscribe(marker)  # the publisher's XPUB still reports the subscribe
+        return new
+
+    def _disconnect_peer(self, nid: str | None) -> None:
+        endpoint = self._peers.pop(nid, None)
+        self._peer_acks.pop(nid, None)
+        if endpoint is not None:
+            try:
+                self._sub.disconnect(endpoint)
+            except zmq.ZMQError:
+                pass
+
     def _add_subscription(self, sub: Subscription) -> Subscription:
-        # Registry first (a type mismatch installs nothing), then the socket subscription and
-        # its ack; latched history is requested once we are live, so it cannot be missed.
+        # Registry first (a type mismatch installs nothing; the reply names the publishers to
+        # connect to), then the socket subscription and its acks; latched history is requested
+        # when the subscription registers, once we are live, so it cannot be missed.
         reply = self._request(dict(self._subscribe_msg(sub), op="check"))
         if reply.get("error"):
             raise TypeMismatchError(reply["error"])
-        prefix = b"" if sub.topic is None else sub.topic.encode()
+        prefix = b"" if sub.topic is None else sub.topic.encode() + SEP
         if self._sub_refs[prefix] == 0:
             self._sub.subscribe(prefix)
         self._sub_refs[prefix] += 1
@@ -576,16 +786,26 @@ class Node:
         if sub.topic is None:
             self._all_subs.append(sub)
         else:
-            self._by_topic.setdefault(prefix, []).append(sub)
+            self._by_topic.setdefault(sub.topic.encode(), []).append(sub)
+        self._retarget()
         try:
-            self._sync_subscriptions()
+            peers = reply.get("peers") or {}
+            self._connect_peers(peers)
+            self._sync_subscriptions(set(peers))
             reply = self._request(self._subscribe_msg(sub))
             if reply.get("error"):
                 raise TypeMismatchError(reply["error"])
+            late = self._connect_peers(reply.get("peers") or {})  # advertised while we were syncing
+            if late:
+                self._sync_subscriptions(late)
         except Exception:
             self._forget_subscription(sub)
             raise
         return sub
+
+    def _retarget(self) -> None:
+        """Per topic, every subscription that gets its messages (its own, then those of everything)."""
+        self._targets = {t: subs + self._all_subs for t, subs in self._by_topic.items() if subs}
 
     def create_subscription(self, msg_class, topic: str, callback: Callable[[Any], Any],
                             qos: QoSProfile | int = 10) -> Subscription:
@@ -614,8 +834,9 @@ class Node:
     def _forget_subscription(self, sub: Subscription) -> bool:
         if self._subs.pop(sub.id, None) is None:
             return False
-        prefix = b"" if sub.topic is None else sub.topic.encode()
-        (self._all_subs if sub.topic is None else self._by_topic.get(prefix, [])).remove(sub)
+        prefix = b"" if sub.topic is None else sub.topic.encode() + SEP
+        (self._all_subs if sub.topic is None else self._by_topic.get(sub.topic.encode(), [])).remove(sub)
+        self._retarget()
         self._sub_refs[prefix] -= 1
         if self._sub_refs[prefix] == 0:
             self._sub.unsubscribe(prefix)
@@ -635,9 +856,15 @@ class Node:
             info = self._request({"op": "topic_info", "topic": topic}, timeout=1.0).get("info") or {}
         except GraphError:
             info = {}
-        entry = (info.get("type") or "", info.get("schema") or "", now)
+        entry = (info.get("type") or "", info.get("schema") or "", now,
+                 [p["qos"] for p in info.get("publishers", []) if p.get("qos")])
         self._type_cache[topic] = entry
         return entry[0], entry[1]
+
+    def _topic_qos(self, topic: str) -> list[dict]:
+        """QoS (``QoSProfile.to_dict()``) of the topic's publishers when its type was first looked up."""
+        self._topic_type(topic)
+        return self._type_cache[topic][3]
 
     def count_subscribers(self, topic: str) -> int:
         """Subscriptions on ``topic`` (resolved like any topic name) known to the registry, as in rclpy."""
@@ -658,51 +885,91 @@ class Node:
     def _drain_sub(self, batch: int = 1000) -> None:
         # At most `batch` per call, so a reliable queue is processed before it could overflow;
         # the rest waits in ZeroMQ's buffers (HWM), which is the backpressure we want.
-        sub = self._sub
+        # One frame per message (transport docstring); this loop is the receive hot path.
+        recv = self._sub.recv
+        targets_of = self._targets
+        unpack = HEADER.unpack_from
+        time_ns = time.time_ns
         for _ in range(batch):
             try:
-                frames = [sub.recv(_NOBLOCK)]
+                frame = recv(_NOBLOCK)
             except zmq.Again:
                 return
-            while sub.getsockopt(_RCVMORE):  # the rest of a multipart message is already here
-                frames.append(sub.recv())
-            self._ingest(frames)
+            i = frame.find(0)
+            if i <= 0:
+                self._ingest_other(frame, i)
+                continue
+            topic = frame[:i]
+            targets = targets_of.get(topic)
+            if targets is None:
+                targets = self._all_subs
+                if not targets:
+                    continue  # a topic we do not subscribe to (a prefix subscription of everything ended)
+                if frame[0] != 47:  # not "/...": names are absolute, so this is no envelope of ours
+                    self._bad_envelope(frame[:64], targets, None)
+                    continue
+            if len(frame) < i + 1 + _HDR:
+                self._bad_envelope(topic, targets, len(frame) - i - 1)
+                continue
+            pub_id, seq, _, flags = unpack(frame, i + 1)
+            if flags & FLAG_BARRIER:
+                if len(frame) == i + 1 + _HDR + 8:
+                    self._barriers_seen[pub_id] = int.from_bytes(frame[i + 1 + _HDR:], "little")
+                continue
+            item = (topic, pub_id, frame, i + 1 + _HDR, time_ns())
+            for s in targets:  # Subscription._offer, inlined
+                last = s._last
+                if seq <= last.get(pub_id, -1):
+                    continue  # a latched replay we already had
+                last[pub_id] = seq
+                s.received += 1
+                q = s.queue
+                if len(q) == q.maxlen:
+                    s._overflow()
+                q.append(item)
 
-    def _ingest(self, frames: list[bytes]) -> None:
-        topic = frames[0]
-        if topic[:1] == b"\x00":
-            if topic.startswith(ACK_PREFIX + self._nid_b + b"/"):
-                self._acked = max(self._acked, int(topic.rsplit(b"/", 1)[1]))
+    def _ingest_other(self, frame: bytes, i: int) -> None:
+        """An internal message (``\\0...``: an ack) or one without a topic separator."""
+        if i == 0:
+            j = frame.find(0, 1)
+            marker, body = (frame, b"") if j < 0 else (frame[:j], frame[j + 1:])
+            mine = ACK_PREFIX + self._nid_b + b"/"
+            if marker.startswith(mine):
+                try:
+                    k = int(marker[len(mine):])
+                except ValueError:
+                    return
+                if body:
+                    peer = body.decode(errors="replace")
+                    self._peer_acks[peer] = max(self._peer_acks.get(peer, 0), k)
+                else:
+                    self._acked = max(self._acked, k)
             return
-        subs = self._by_topic.get(topic)
-        targets = (subs + self._all_subs) if subs else self._all_subs
-        if not targets:
-            return  # a prefix match of a longer topic name
-        if len(frames) != 2 or len(frames[1]) < HEADER.size:
-            for s in targets:
-                s._bad(topic, 0, f"{len(frames)} frame(s), {len(frames[1]) if len(frames) > 1 else 0} bytes "
-                                 f"after the topic (a {HEADER.size}-byte header at least)")
-            return
-        body = frames[1]
-        pub_id, seq, _, flags = HEADER.unpack_from(body)
-        data = body[HEADER.size:]
-        if flags & FLAG_BARRIER:
-            if len(data) == 8:
-                self._barriers_seen[pub_id] = int.from_bytes(data, "little")
-            return
-        now = time.time_ns()
+        if self._all_subs:  # no NUL after a topic: only a subscription of everything sees these
+            self._bad_envelope(frame[:64], self._all_subs, None)
+
+    def _bad_envelope(self, topic: bytes, targets: list, n: int | None) -> None:
+        why = ("not '/topic' + NUL + header + payload" if n is None else
+               f"{n} bytes after the topic (a {_HDR}-byte header at least)")
         for s in targets:
-            s._offer(topic, pub_id, seq, data, now)
+            s._bad(topic, 0, why)
 
     def _process_queues(self) -> int:
         n = 0
         for s in list(self._subs.values()):
-            for _ in range(len(s.queue)):
-                if not s.queue or self._shutdown:
-                    break
-                s._deliver(s.queue.popleft())
-                n += 1
+            if s.queue and not self._shutdown:
+                n += s._deliver_all(len(s.queue))
         return n
+
+    def _serve(self, timeout_ms: int) -> None:
+        """Wait up to ``timeout_ms`` for any socket and move what arrived (no callbacks run)."""
+        for sock, _ in self._poller.poll(timeout_ms):
+            if sock is self._sub:
+                self._drain_sub()
+            elif sock is self._dealer:
+                self._drain_dealer()
+            else:
+                self._drain_xpub()
 
     # -- timers and spinning -----------------------------------------------------------------
     def create_timer(self, period_s: float, callback: Callable[[], Any]) -> Timer:
@@ -725,11 +992,8 @@ class Node:
             wait = max(0.0, min(due) - now)
             if timeout_s is not None:
                 wait = min(wait, timeout_s)
-        for sock, _ in self._poller.poll(int(wait * 1000)):
-            if sock is self._sub:
-                self._drain_sub()
-            else:
-                self._drain_dealer()
+        # round up: a sub-millisecond wait rounded down to poll(0) busy-spins until the timer is due
+        self._serve(math.ceil(wait * 1000))
         now = time.monotonic()
         if now >= self._next_heartbeat:
             self._next_heartbeat = now + HEARTBEAT_S
@@ -770,11 +1034,7 @@ class Node:
             if time.monotonic() > deadline:
                 self.last_quiescence_reason = "the graph daemon did not answer"
                 return False
-            for sock, _ in self._poller.poll(20):
-                if sock is self._sub:
-                    self._drain_sub()
-                else:
-                    self._drain_dealer()
+            self._serve(20)
             self._process_queues()
             self._check_round()
         reply = self._replies.pop(rid)
@@ -800,6 +1060,18 @@ class Node:
             if s is not None:
                 s.close(0)
         self._closed = True
+        if self._endpoint and self._endpoint.startswith("ipc://"):
+            # libzmq removes the file when the socket's listener closes (asynchronously); remove
+            # it now so that nothing is left behind when this process exits right after.
+            try:
+                os.unlink(self._endpoint[len("ipc://"):])
+            except FileNotFoundError:
+                pass
+            if self._ep.ipc_dir is not None and not (self._ep.ipc_dir / "registry").exists():
+                try:  # the daemon left before us: its folder is ours to remove
+                    self._ep.ipc_dir.rmdir()
+                except OSError:
+                    pass
 
     def destroy_node(self) -> None:
         """Unregister (best effort, 0.5 s) and close every socket with linger 0."""

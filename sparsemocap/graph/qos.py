@@ -2,13 +2,14 @@
 
 What ZeroMQ gives and what it does not
 --------------------------------------
-All traffic goes publisher -> daemon proxy (XSUB/XPUB) -> subscriber over IPC or TCP,
-which never reorder (per publisher) or corrupt data. ZeroMQ PUB/SUB has no acknowledgements: a message
-is lost when a high-water mark (HWM) is hit, when it is published before the
-subscription has reached the proxy, or when the daemon restarts. So:
+Data goes from the publisher's own XPUB straight to each subscriber's SUB (through the
+daemon's proxy only in a CURVE graph) over IPC or TCP, which never reorder (per
+publisher) or corrupt data. ZeroMQ PUB/SUB has no acknowledgements: a message is lost
+when a high-water mark (HWM) is hit, or when it is published before the subscriber has
+connected and subscribed (see the discovery timing in :mod:`sparsemocap.graph.node`). So:
 
 ``RELIABLE``
-    Large HWMs (100 000 messages at the publisher, the proxy and the subscriber) and a
+    Large HWMs (100 000 messages per subscriber at the publisher, and at the subscriber) and a
     local queue of ``max(depth, 10000)`` messages; the node moves at most 1000 messages
     per spin from its socket to the queues, so a subscriber that keeps up on average
     loses nothing. Overflow of the local queue is counted (``Subscription.dropped``) and
@@ -24,8 +25,9 @@ subscription has reached the proxy, or when the daemon restarts. So:
     gets the last "calibrated" status (as in ROS 2, only while the publisher is alive).
     Subscribers drop the copies they already had (per-publisher sequence numbers).
 
-``create_subscription`` returns only once the proxy has installed the subscription
-(a hello/ack round trip), so everything published after that point reaches it.
+``create_subscription`` returns only once every known publisher (and the proxy) has
+installed the subscription (a marker/ack round trip), so everything published after that
+point reaches it; ``create_publisher`` returns once the topic's subscribers have connected.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from enum import IntEnum
 __all__ = [
     "ReliabilityPolicy", "DurabilityPolicy", "QoSProfile", "qos_profile_default",
     "qos_profile_sensor_data", "qos_profile_latched", "qos_profile_system_default", "as_qos",
+    "qos_to_ros2", "qos_from_ros2",
 ]
 
 
@@ -112,3 +115,46 @@ def as_qos(qos: "QoSProfile | int | None") -> QoSProfile:
     if isinstance(qos, int) and not isinstance(qos, bool):
         return QoSProfile(depth=qos)
     raise TypeError(f"Expected a QoSProfile or a history depth (int), got {type(qos).__name__}")
+
+
+# rmw's enum values, as older rosbag2 versions write them in offered_qos_profiles
+_RMW_RELIABILITY = {1: ReliabilityPolicy.RELIABLE, 2: ReliabilityPolicy.BEST_EFFORT}
+_RMW_DURABILITY = {1: DurabilityPolicy.TRANSIENT_LOCAL, 2: DurabilityPolicy.VOLATILE}
+
+
+def qos_to_ros2(qos: QoSProfile) -> dict:
+    """One entry of a rosbag2 ``offered_qos_profiles`` list (policy names as newer rosbag2 writes them)."""
+    return {"history": "keep_last", "depth": qos.depth, "reliability": qos.reliability.name.lower(),
+            "durability": qos.durability.name.lower()}
+
+
+def qos_from_ros2(d: dict, where: str = "QoS profile") -> QoSProfile:
+    """Read a rosbag2 QoS entry: names (``reliable``) or rmw enum numbers (``1``); unknown keys ignored.
+
+    System defaults (0) and a missing or zero depth fall back to this module's defaults.
+
+    Raises
+    ------
+    ValueError
+        A policy value that is neither (names ``where``, the key and the value).
+    """
+    if not isinstance(d, dict):
+        raise ValueError(f"{where}: expected a mapping, got {d!r}")
+
+    def policy(key, enum, numbers, default):
+        v = d.get(key, 0)
+        if isinstance(v, str) and v.strip().upper() in enum.__members__:
+            return enum[v.strip().upper()]
+        if isinstance(v, int) and not isinstance(v, bool) and (v in numbers or v == 0):
+            return numbers.get(v, default)
+        if isinstance(v, str) and v.strip().lower() == "system_default":
+            return default
+        raise ValueError(f"{where}: {key} must be one of {[m.lower() for m in enum.__members__]} "
+                         f"(or an rmw number), got {v!r}")
+
+    depth = d.get("depth", 0)
+    if not isinstance(depth, int) or isinstance(depth, bool) or depth < 0:
+        raise ValueError(f"{where}: depth must be an int >= 0, got {depth!r}")
+    return QoSProfile(depth=depth or qos_profile_default.depth,
+                      reliability=policy("reliability", ReliabilityPolicy, _RMW_RELIABILITY, RELIABLE),
+                      durability=policy("durability", DurabilityPolicy, _RMW_DURABILITY, VOLATILE))

@@ -12,6 +12,10 @@ The daemon refuses to bind a non-loopback TCP address without keys. With keys, i
 three sockets are CURVE servers and an authenticator admits only clients whose public
 key is in ``DIR/authorized``; nodes find the keys through ``$SPARSEMOCAP_KEYS``
 (or ``--keys`` on the CLI).
+
+Nodes of a CURVE graph send their data through the daemon's proxy rather than peer to
+peer (:func:`sparsemocap.graph.transport.direct_data`), so the server secret stays on the
+daemon host and the daemon's authenticator vets every peer.
 """
 
 from __future__ import annotations

@@ -8,17 +8,36 @@ One setting names a graph: ``$SPARSEMOCAP_GRAPH`` (or ``--graph``), default
 (publishers connect), ``xpub`` (subscribers connect) and ``registry``. A
 ``tcp://HOST:PORT`` graph uses ports PORT, PORT+1 and PORT+2.
 
-Data messages (publisher -> proxy -> subscriber), two frames::
+Data path
+---------
+Peer to peer, as ROS 2 (DDS) does: each node that publishes binds one XPUB socket of its
+own (its *data endpoint*: ``ipc://DIR/p-<node_id>`` in an IPC graph, ``tcp://127.0.0.1:<port>``
+in a loopback TCP graph) and announces it in its ``advertise`` requests; the registry hands
+each subscriber the endpoints of the publishers of its topics (in the replies to ``check``
+and ``subscribe``, and in ``peer`` pushes when a publisher appears later), and the
+subscriber's one SUB socket connects to every one of them. Every SUB also stays connected
+to the daemon's XSUB/XPUB proxy, which still carries the subscription acks and anything a
+foreign PUB sends into the graph. A CURVE graph (keys given, i.e. any non-loopback
+address) keeps the data on the proxy: publishers connect a PUB to its XSUB, so only the
+daemon needs the server secret (:func:`direct_data`).
 
-    [topic (utf-8), header (HEADER: pub_id u64, seq u64, publish time ns i64, flags u16) + payload]
+Data messages, one frame::
 
-(header and payload share a frame: each frame costs a Python call on both ends.)
+    topic (utf-8) + b"\0" + header (HEADER: pub_id u64, seq u64, publish time ns i64, flags u16) + payload
+
+The NUL ends the topic, so a subscription to ``topic + b"\0"`` is an exact-name match made by
+ZeroMQ's prefix filter, which never reads past it into the payload. One frame, not two: on the
+receiving side every extra frame costs a ``recv`` and a ``RCVMORE`` query in Python, which
+measured 4x the cost of receiving a one-frame message (``bench/bench_transport.py``).
 
 ``flags & FLAG_BARRIER``: a quiescence barrier (payload = round number, u64), not data.
 
-The topic is frame 1 so ZeroMQ prefix matching never touches the payload; the
-subscriber checks the exact topic. Topics starting with ``\\0`` are internal
-(publisher hello, subscription acks) and never forwarded or counted.
+Topics starting with ``\0`` are internal: the proxy-mode publisher hello
+(``HELLO_TOPIC + b"\0" + node_id``) and subscription acks. A subscriber subscribes to a fresh
+marker ``ACK_PREFIX + node_id + b"/" + k``; the daemon (through the proxy) answers
+``marker + b"\0"`` and every publisher whose XPUB saw it answers ``marker + b"\0" + its
+node_id`` — so the subscriber knows when its subscriptions are installed upstream, and a
+publisher knows which subscriber nodes have connected to it.
 
 Registry messages (node DEALER <-> daemon ROUTER) are one JSON object per frame.
 """
@@ -33,7 +52,7 @@ from pathlib import Path
 from urllib.parse import urlsplit
 
 __all__ = ["GRAPH_ENV", "default_graph", "graph_address", "Endpoints", "endpoints", "HEADER",
-           "FLAG_BARRIER", "HELLO_TOPIC", "ACK_PREFIX", "encode", "decode"]
+           "FLAG_BARRIER", "HELLO_TOPIC", "ACK_PREFIX", "SEP", "PEER_PREFIX", "direct_data", "encode", "decode"]
 
 GRAPH_ENV = "SPARSEMOCAP_GRAPH"
 
@@ -41,6 +60,9 @@ HEADER = struct.Struct("<QQqH")
 FLAG_BARRIER = 1
 HELLO_TOPIC = b"\x00hello"
 ACK_PREFIX = b"\x00ack/"
+SEP = b"\x00"
+#: File name prefix of a node's data endpoint in an IPC graph's folder.
+PEER_PREFIX = "p-"
 
 
 def default_graph() -> str:
@@ -66,6 +88,13 @@ class Endpoints:
     registry: str
     ipc_dir: Path | None
 
+    def data_bind(self, node_id: str) -> str:
+        """Where a node binds its data endpoint (a wildcard port on TCP; see ``last_endpoint``)."""
+        if self.ipc_dir is not None:
+            return f"ipc://{self.ipc_dir}/{PEER_PREFIX}{node_id}"
+        host = urlsplit(self.connect("registry")).hostname or "127.0.0.1"
+        return f"tcp://[{host}]:*" if ":" in host else f"tcp://{host}:*"
+
     def connect(self, which: str) -> str:
         """Connect form of an endpoint (a wildcard bind host becomes loopback)."""
         addr = getattr(self, which)
@@ -83,6 +112,16 @@ def endpoints(graph: str | None = None) -> Endpoints:
         raise ValueError(f"graph address {address!r}: a tcp graph needs a port (tcp://HOST:PORT)")
     host = f"[{host}]" if host and ":" in host else host
     return Endpoints(address, f"tcp://{host}:{port}", f"tcp://{host}:{port + 1}", f"tcp://{host}:{port + 2}", None)
+
+
+def direct_data(ep: Endpoints, keys) -> bool:
+    """True if nodes of this graph send data peer to peer; False: through the daemon's proxy.
+
+    Direct needs no keys: IPC, or TCP on a loopback address without CURVE. With CURVE keys
+    the data stays on the proxy (the daemon's key pair), so peers need no server secret.
+    """
+    from sparsemocap.graph.security import is_loopback_address
+    return keys is None and (ep.ipc_dir is not None or is_loopback_address(ep.connect("registry")))
 
 
 def encode(obj: dict) -> bytes:

@@ -208,3 +208,43 @@ def test_writer_killed_with_sigkill_keeps_completed_chunks(tmp_path):
     secs = [Imu.deserialize(r.data).header.stamp.sec for r in reader]
     assert secs[:1000] == list(range(1000))
     assert recover(path, tmp_path / "fixed.mcap") == len(secs)
+
+
+def test_qos_is_stored_as_rosbag2_offered_qos_profiles(tmp_path):
+    import yaml
+
+    from sparsemocap.graph.qos import BEST_EFFORT, TRANSIENT_LOCAL, QoSProfile
+
+    path = tmp_path / "qos.mcap"
+    latched, sensor = QoSProfile(depth=1, durability=TRANSIENT_LOCAL), QoSProfile(depth=5, reliability=BEST_EFFORT)
+    with BagWriter(path) as bag:
+        bag.write_message("/status", imu(0), T0, qos=[latched])
+        bag.write_message("/imu", imu(1), T0 + 1, qos=[sensor.to_dict(), sensor.to_dict()])  # one entry per distinct profile
+        bag.write_message("/imu", imu(2), T0 + 2, qos=[latched])  # only the first write of a topic counts
+        bag.write_message("/plain", imu(3), T0 + 3)
+    with open(path, "rb") as f:  # what other tools see: the channel metadata, as rosbag2 writes it
+        meta = {c.topic: c.metadata for c in make_reader(f).get_summary().channels.values()}
+    assert yaml.safe_load(meta["/status"]["offered_qos_profiles"]) == [
+        {"history": "keep_last", "depth": 1, "reliability": "reliable", "durability": "transient_local"}]
+    assert yaml.safe_load(meta["/imu"]["offered_qos_profiles"]) == [
+        {"history": "keep_last", "depth": 5, "reliability": "best_effort", "durability": "volatile"}]
+    assert "offered_qos_profiles" not in meta["/plain"]
+    reader = BagReader(path)
+    assert reader.qos_of("/status") == [latched] and reader.qos_of("/imu") == [sensor]
+    assert reader.qos_of("/plain") == []
+    recover(path, tmp_path / "copy.mcap")  # survives recovery (read by the linear scan)
+    assert BagReader(tmp_path / "copy.mcap").qos_of("/status") == [latched]
+
+
+def test_qos_of_older_rosbag2_numbers_and_bad_values(tmp_path):
+    from sparsemocap.graph.bag import parse_qos_metadata
+    from sparsemocap.graph.qos import BEST_EFFORT, TRANSIENT_LOCAL, QoSProfile
+
+    # rosbag2 (Humble) writes rmw enum numbers: reliability 2 = best effort, durability 1 = transient local
+    text = "- history: 1\n  depth: 7\n  reliability: 2\n  durability: 1\n  deadline: {sec: 0, nsec: 0}\n"
+    assert parse_qos_metadata(text) == [QoSProfile(depth=7, reliability=BEST_EFFORT, durability=TRANSIENT_LOCAL)]
+    assert parse_qos_metadata("- {depth: 0, reliability: 0, durability: 0}\n") == [QoSProfile()]  # system defaults
+    with pytest.raises(BagError, match=r"x.mcap: entry 0: reliability must be one of .*got 'sometimes'"):
+        parse_qos_metadata("- {reliability: sometimes}\n", "x.mcap")
+    with pytest.raises(BagError, match="expected a list"):
+        parse_qos_metadata("depth: 3\n")

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import os
 import selectors
 import signal
 import subprocess
@@ -24,25 +23,12 @@ from sparsemocap.msgs import get_message_class
 
 from sparsemocap.graph.daemon import daemon_command, is_running
 
+# tests/ is on sys.path (its conftest.py, pytest's rootdir layout), so tests/graph is the
+# namespace package `graph`: one copy of the graph test helpers.
+from graph.graph_helpers import graph_env, stop
+
 Imu = get_message_class("sensor_msgs/Imu")
 Pose = get_message_class("sparsemocap_msgs/SkeletonPose")
-
-
-def graph_env(graph: str) -> dict:
-    env = dict(os.environ, SPARSEMOCAP_GRAPH=graph, PYTHONUNBUFFERED="1")
-    env.pop("SPARSEMOCAP_KEYS", None)
-    return env
-
-
-def stop(proc: subprocess.Popen, sig=signal.SIGTERM, timeout: float = 10.0) -> int:
-    if proc.poll() is None:
-        proc.send_signal(sig)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(5)
-    return proc.returncode
 
 
 @pytest.fixture
@@ -260,3 +246,42 @@ def test_play_waits_for_a_late_subscriber(graph, nodes, tmp_path):
         code = stop(player)
     assert code == 0, player.stderr.read()
     assert got == [imu(i) for i in range(20)]
+
+
+def test_recorded_qos_is_offered_again_by_play(graph, nodes, tmp_path):
+    from sparsemocap.graph.qos import BEST_EFFORT, QoSProfile, qos_profile_latched
+
+    out = tmp_path / "qos.mcap"
+    rec = cli(graph, "record", "-o", str(out), "-a")
+    try:
+        wait_for_line(rec, "recording to")
+        talker = nodes("talker")
+        status = talker.create_publisher(Imu, "/status", qos_profile_latched)
+        sensor = talker.create_publisher(Imu, "/imu", QoSProfile(depth=5, reliability=BEST_EFFORT))
+        status.publish(imu(0))
+        sensor.publish(imu(1))
+        assert talker.wait_for_quiescence(30), talker.last_quiescence_reason
+    finally:
+        code = stop(rec, signal.SIGINT)
+    assert code == 0, rec.stderr.read()
+    talker.destroy_node()
+    reader = BagReader(out)
+    assert reader.qos_of("/status") == [qos_profile_latched]
+    assert reader.qos_of("/imu") == [QoSProfile(depth=5, reliability=BEST_EFFORT)]
+
+    # the player's publishers offer the recorded QoS: a latched one replays to a late subscriber
+    listener = nodes("listener")
+    player = cli(graph, "play", str(out), "--loop", "--rate", "0.5")
+    try:
+        def offered():
+            info = listener._request({"op": "topic_info", "topic": "/status"})["info"] or {}
+            return [p["qos"] for p in info.get("publishers", [])]
+
+        assert spin_until(listener, lambda: offered() == [qos_profile_latched.to_dict()], timeout=30)
+        got = []
+        listener.create_subscription(Imu, "/status", lambda m: got.append(m.header.stamp.sec), qos_profile_latched)
+        assert spin_until(listener, lambda: got, timeout=30)
+        assert got[0] == 100
+    finally:
+        code = stop(player)
+    assert code == 0, player.stderr.read()

@@ -119,8 +119,9 @@ def test_garbage_on_the_wire_is_dropped_counted_and_survived(graph, make_node, c
         seq = iter(range(1, 10**6))
 
         def send_garbage():
-            rogue.send_multipart([b"/g", HEADER.pack(77, next(seq), 0, 0) + b"\xff\x00garbage"])
-            rogue.send_multipart([b"/g", b"short"])  # malformed envelope
+            # one frame: topic, NUL, header, payload (sparsemocap.graph.transport)
+            rogue.send(b"/g\x00" + HEADER.pack(77, next(seq), 0, 0) + b"\xff\x00garbage")
+            rogue.send(b"/g\x00short")  # malformed envelope: no room for the header
             return False
 
         with caplog.at_level(logging.WARNING, logger="victim"):

@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 
-from sparsemocap.graph.messages import PRIMITIVES, MessageDecodeError, MessageRegistry
+from sparsemocap.graph.messages import PRIMITIVES, MessageDecodeError, MessageFieldError, MessageRegistry
 from sparsemocap.msgs import get_message_class, list_message_types
 
 HDR = b"\x00\x01\x00\x00"
@@ -149,7 +149,8 @@ def test_sequence_layout_and_no_padding_for_empty_double_sequence():
                 + struct.pack("<I", 1) + b"\x00" * 4 + struct.pack("<d", 2.0)  # count at 24, double 8-aligned at 32
                 + struct.pack("<I", 2) + struct.pack("<I", 3) + b"ab\x00" + b"\x00"  # sites at 40
                 + struct.pack("<I", 2) + b"c\x00" + b"\x00" * 2                    # second string 4-aligned
-                + struct.pack("<I", 0) + b"\x01")                                   # limb_variation, still
+                + struct.pack("<I", 0) + b"\x01"                                    # limb_variation, still
+                + b"\x00" * 3 + struct.pack("<I", 0))                               # empty sensed_dheading, 4-aligned
     assert m.serialize() == expected
     assert Obs.deserialize(expected) == m
 
@@ -273,3 +274,68 @@ def test_decoded_arrays_are_writable_copies():
     m = Imu.deserialize(Imu().serialize())
     m.orientation_covariance[0] = 1.0  # must not raise (read-only view of the buffer)
     assert m.orientation_covariance[0] == 1.0
+
+
+def test_decoded_arrays_are_aligned_and_independent_of_the_input_buffer():
+    Pose = get_message_class("sparsemocap_msgs/SkeletonPose")
+    src = Pose(skeleton="cmu", rotations=np.arange(8.0), positions=np.arange(6.0), root_translation=[1.0, 2.0, 3.0])
+    buf = bytearray(src.serialize())
+    m = Pose.deserialize(buf)
+    buf[:] = bytes(len(buf))  # the caller reuses its buffer
+    assert m.rotations.tolist() == list(range(8)) and m.root_translation.tolist() == [1.0, 2.0, 3.0]
+    for a in (m.rotations, m.positions, m.root_translation):
+        assert a.flags.aligned and a.flags.writeable and a.dtype == np.float64
+    m.positions[:] = -1.0  # fields do not overlap each other
+    assert m.rotations.tolist() == list(range(8))
+
+
+@pytest.mark.parametrize("start", range(9))
+def test_decoding_in_place_at_any_offset_of_a_frame(start):
+    # the transport hands the decoder a frame and the payload's offset in it (no slice copy)
+    Pose = get_message_class("sparsemocap_msgs/SkeletonPose")
+    src = Pose(skeleton="cmu", method="hmm", rotations=np.linspace(0, 1, 124), clip=7, category="walk")
+    frame = b"/topic\x00" + b"\xab" * start + src.serialize()
+    got = Pose._deserialize(frame, 7 + start)
+    assert got == src and got.rotations.flags.aligned
+    with pytest.raises(MessageDecodeError, match="cannot decode 3 bytes"):
+        Pose._deserialize(frame[:7 + start + 3], 7 + start)
+
+
+# Every field kind the one-struct encoder handles (no arrays of strings or messages), so
+# that both encoders see all primitives, alignments after strings and empty sequences.
+FLAT_MSG = "\n".join(line for line in ALL_MSG.splitlines()
+                     if not line.startswith(("string[", "Point[")))
+
+
+@pytest.fixture(scope="module")
+def flat_type(tmp_path_factory):
+    root = tmp_path_factory.mktemp("flat")
+    (root / "test_pkg").mkdir()
+    (root / "std_msgs").mkdir()
+    (root / "test_pkg" / "Flat.msg").write_text(FLAT_MSG)
+    (root / "std_msgs" / "Empty.msg").write_text("")
+    return MessageRegistry([root]).get("test_pkg/Flat")
+
+
+@FAST
+@given(data=st.data())
+def test_one_struct_encoder_writes_what_the_third_party_reads(flat_type, data):
+    Flat = flat_type
+    assert Flat._pack_frame is not None and "names" not in Flat._fields
+    m = data.draw(message_strategy(Flat))
+    blob = m.serialize()
+    parts = [HDR]
+    Flat._enc_top(m, parts, 0, Flat._type)  # the general encoder, one struct per run
+    assert blob == b"".join(parts)
+    assert_plain_equal(m.to_dict(), foreign_plain(their_decode(Flat, blob), Flat))
+    assert Flat._pack_frame(m, Flat._type, b"/t\x00head") == b"/t\x00head" + blob  # with a transport envelope
+
+
+def test_one_struct_encoder_refuses_bad_values_like_the_general_one(flat_type):
+    m = flat_type()
+    m.a_int16 = 40000
+    with pytest.raises(MessageFieldError, match=r"test_pkg/msg/Flat.a_int16: expected int16 in \[-32768, 32767\]"):
+        m.serialize()
+    m.a_int16, m.a_bool = 0, 1
+    with pytest.raises(MessageFieldError, match="a_bool: expected bool, got 1"):
+        m.serialize()

@@ -151,7 +151,7 @@ def test_to_dict_is_plain_python_and_round_trips():
     d = m.to_dict()
     assert d == {"header": {"stamp": {"sec": 7, "nanosec": 0}, "frame_id": ""}, "cluster": 3,
                  "cluster_scores": [], "features": [0.5, -1.0], "sites": ["left_wrist"],
-                 "limb_variation": [], "still": True}
+                 "limb_variation": [], "still": True, "sensed_dheading": []}
     assert type(d["features"]) is list
     assert Observation.from_dict(d) == m
 
