@@ -5,19 +5,14 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import tempfile
 import time
-import uuid
 
+from graph.graph_helpers import private_graph, stop  # noqa: F401  (re-exported for the pipeline tests)
 from launch_process import LaunchProcess
 
 from sparsemocap.graph.args import NodeOptions
 from sparsemocap.graph.daemon import is_running
 from sparsemocap.graph.node import Node
-
-
-def private_graph() -> str:
-    return f"ipc://{tempfile.gettempdir()}/smp-{uuid.uuid4().hex[:10]}"
 
 
 class Launch(LaunchProcess):

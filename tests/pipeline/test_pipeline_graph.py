@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 import pytest
-from helpers import Launch, Probe, private_graph
+from helpers import Launch, Probe, private_graph, stop
 
 from sparsemocap.pipeline import sim, stream
 from sparsemocap.pipeline.messages import Header, SkeletonPose, pose_arrays, stamp_of
@@ -178,11 +178,6 @@ def test_a_silent_site_is_reported_by_the_feature_extractor(models):
         probe.destroy_node()
     finally:
         for p in reversed(procs):
-            p.send_signal(signal.SIGINT)
-            try:
-                p.wait(10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+            stop(p, signal.SIGINT)
     out = fe.stdout.read()
     assert "no samples from right_ankle yet" in out, out

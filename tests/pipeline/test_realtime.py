@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers import Probe, private_graph
+from helpers import Probe, private_graph, stop
 
 from sparsemocap.pipeline import realtime, sim
 from sparsemocap.pipeline.messages import Header, Imu, stamp_of
@@ -137,13 +137,7 @@ def test_sim_imu_publishes_every_sample_on_its_schedule_never_early(shared_data)
         assert src.wait(30) == 0
     finally:
         for p in reversed(procs):
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-                try:
-                    p.wait(10)
-                except subprocess.TimeoutExpired:
-                    p.kill()
-                    p.wait()
+            stop(p, signal.SIGINT)
     for s in sites:
         st, recv = np.array(got[s], dtype=np.int64).T
         np.testing.assert_array_equal(st, t0 + np.round(expected[s].times * 1e9).astype(np.int64))
