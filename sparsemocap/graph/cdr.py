@@ -173,13 +173,7 @@ class _EncGen(_Gen):
             self.mod, self.rem = 1, 0
             return
         if f.array:
-            dt = self.const(p.dtype, "_DT")
-            shape = f"{v}.shape != ({f.size},)" if f.array == "fixed" else f"{v}.ndim != 1"
-            # `is` first: numpy's native dtypes are singletons, and `!=` costs more than the copy
-            self.emit(f"if type({v}) is not _nd or ({v}.dtype is not {dt} and {v}.dtype != {dt}) or {shape}: "
-                      f"{v} = ck_array({v}, {fs}, {pth})")
-            if f.bound is not None:
-                self.emit(f"if len({v}) > {f.bound}: ck_array({v}, {fs}, {pth})")
+            self.array_checks(f, v, fs, pth)
             if f.array == "fixed":
                 self.align(p.size)
                 self.flush()
@@ -212,6 +206,16 @@ class _EncGen(_Gen):
         else:
             self.emit(f"if type({v}) is not bool: {v} = ck_bool({v}, {pth})")
         self.prim(p, v)
+
+    def array_checks(self, f: "_m.FieldSpec", v: str, fs: str, pth: str) -> None:
+        """Emit the numeric-array field checks: dtype, shape and bound, slow path only on a mismatch."""
+        dt = self.const(f.prim.dtype, "_DT")
+        shape = f"{v}.shape != ({f.size},)" if f.array == "fixed" else f"{v}.ndim != 1"
+        # `is` first: numpy's native dtypes are singletons, and `!=` costs more than the copy
+        self.emit(f"if type({v}) is not _nd or ({v}.dtype is not {dt} and {v}.dtype != {dt}) or {shape}: "
+                  f"{v} = ck_array({v}, {fs}, {pth})")
+        if f.bound is not None:
+            self.emit(f"if len({v}) > {f.bound}: ck_array({v}, {fs}, {pth})")
 
     def length_checks(self, f, v, fs, pth, slow_call) -> None:
         if f.array == "fixed":
@@ -271,13 +275,8 @@ class _PackGen(_EncGen):
             v = self.var("v")
             pth = f"P + {path!r}"
             fs = self.const(f, "_F")
-            dt = self.const(p.dtype, "_DT")
             self.emit(f"{v} = {obj}.{f.name}")
-            shape = f"{v}.shape != ({f.size},)" if f.array == "fixed" else f"{v}.ndim != 1"
-            self.emit(f"if type({v}) is not _nd or ({v}.dtype is not {dt} and {v}.dtype != {dt}) or {shape}: "
-                      f"{v} = ck_array({v}, {fs}, {pth})")
-            if f.bound is not None:
-                self.emit(f"if len({v}) > {f.bound}: ck_array({v}, {fs}, {pth})")
+            self.array_checks(f, v, fs, pth)
             if f.array == "fixed":
                 self.items.append(("a", f.size * p.size, p.size))
                 self.args.append(f"{v}.tobytes()")
