@@ -39,9 +39,11 @@ def to_model_take(take):
 
 def _key(trials, seed, model_params, methods) -> str:
     from sparsemocap import __version__
+    from sparsemocap.model.artifact import VERSION
 
+    # the artifact format is in the key: a cache written by an older model code is not reused
     blob = json.dumps({"trials": list(trials), "seed": seed, "params": model_params, "methods": list(methods),
-                       "version": __version__, "format": 1}, sort_keys=True)
+                       "version": __version__, "format": VERSION}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
