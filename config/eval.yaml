@@ -16,28 +16,67 @@ reperformance:
   period_s: [1.5, 4.0]       # periods of the tempo curve's three sinusoids, s
   mounting_jitter_deg: 5.0   # remotes strapped on again: random mounting rotation, 1 sigma per axis
 
-# Parameters are chosen on the training trials only: leave-one-trial-out when a motion has
-# two or more training trials, else `folds` contiguous time blocks of the training trial.
+# Parameters are chosen on the training trials only (never the test trials); docs/results.md says why so.
 selection:
+  # per-model: each model takes its own lowest mean validation error (the earlier scheme).
+  # pooled: one candidate per method (each variant of ours, each baseline's value lists) for all single-motion
+  #   models: the lowest mean over models of validation error / that model's mean-pose validation error on
+  #   the same folds. A training set of one trial gives a noisy ranking per model; averaging over six models
+  #   cancels much of that noise. The mixed model is always chosen on its own.
+  scheme: pooled
+  pool_reference: mean-pose   # mean-pose | best-baseline (lowest baseline validation error) | none (raw cm)
+  # folds of a motion with one training trial (two or more trials of a motion: leave-one-trial-out):
+  # blocks: `folds` contiguous time blocks (unseen phases of the motion); reperformance: the whole trial
+  # validated on a re-performance of itself (time-warped, other noise, re-strapped: another performance of
+  # seen phases, as every test is); blocks+reperformance: both. A trial too short for blocks (fewer than 20
+  # clips per fold) gets the re-performance fold only.
+  single_trial: blocks+reperformance
   folds: 3
   metric: rms_cm
+  # mixed model: only candidates whose category accuracy on the validation folds reaches this share are
+  # eligible (the stated requirement, >= 95 %), the lowest error among them wins. null: no gate.
+  min_category_accuracy: 0.95
+  # if none reaches it, the candidates within this share of the best validation accuracy are eligible:
+  # smaller differences are validation noise (~1100 strongly correlated observations: a binomial standard
+  # error of 1.3 points even if they were independent), so they cannot rank candidates; error does
+  category_tolerance: 0.03
 
 methods:
   ours:
     params: {length: 10, n_clusters: 10, threshold: 0.2, window: 3, n_paths: 3, p_threshold: 0.2}
     variants:                  # each is also reported as its own row `ours:<name>`
-      # a list value inside a variant is a set of candidates, chosen on training data like the rest
+      # a list value inside a variant is a set of candidates, chosen on training data like the rest.
+      # Fewer candidates (each is one more draw from validation noise): the emission width and graph
+      # threshold are varied on `feature` only; each add-on varies only its own new parameter at the
+      # middle width feature_scale 0.5.
       thesis: {}               # the thesis: hard cluster emissions (eq. 17), start in the first clip, G = 0.2
-      soft: {emission: soft, start: uniform, threshold: [0.2, 0.5]}   # p(cluster | window) instead of the nearest cluster
-      clip: {emission: clip, start: uniform, n_clusters: [10, 30], threshold: [0.2, 0.5]}  # per-clip emission, LDA space
-      # clip + the blended heading returning to the start heading with time constant heading_tau (s);
-      # clip_scale 0.25: sharper emissions than clip's 0.5 (transitions weigh less)
-      clip-heading: {emission: clip, start: uniform, n_clusters: [10, 30], threshold: [0.2, 0.5], heading_tau: [0.25, 1.0, 4.0],
-                     clip_scale: [0.25, 0.5]}
-  knn: {k: [1, 3, 5, 10]}      # lists are candidates, chosen on training data like ours
-  pca: {}
-  lda: {}
-  polynomial: {degree: [1, 2], ridge: 1.0}
+      # per-clip emission in the full weighted-PCA feature space; sigma = feature_scale x median NN distance
+      feature: {emission: feature, start: uniform, threshold: [0.2, 0.5], feature_scale: [0.25, 0.5, 1.0]}
+      # + the blended heading returning to the start heading with time constant heading_tau (s)
+      feature-heading: {emission: feature, start: uniform, threshold: 0.5, feature_scale: 0.5, heading_tau: [0.25, 1.0]}
+      # the observation also holds the h previous windows, scored against each clip's natural predecessors
+      feature-history: {emission: feature, start: uniform, threshold: 0.5, feature_history: [1, 2],
+                        feature_scale: 0.5, heading_tau: 1.0}
+      # blend up to 10 paths, none dropped by p_threshold (KNN-like averaging over the lattice's paths)
+      feature-blend: {emission: feature, start: uniform, threshold: 0.5, feature_scale: 0.5, heading_tau: 1.0,
+                      n_paths: 10, p_threshold: 0.0}
+      # the heading leaks toward the gyro-sensed heading (the ankle remotes' yaw rate, integrated) instead of
+      # the start heading, time constant heading_tau (s)
+      feature-gyro: {emission: feature, start: uniform, threshold: 0.5, feature_scale: 0.5,
+                     heading_tau: 1.0, heading_source: gyro}
+  # lists are candidates, chosen on training data like ours. heading_tau (s) is the same heading leak as
+  # ours's blender offers (null = none, the thesis): post-processing any clip player can use, so it is
+  # offered to every baseline too (docs/results.md: "Fairness"); so is the gyro-sensed target of the leak,
+  # with ours's feature-gyro time constant (1 s; 4 s lost pooled validation for every method in a trial
+  # run and was dropped to keep the evaluation under 3 minutes). A list of mappings is the union of grids.
+  knn:
+    - {k: [1, 3, 5, 10], heading_tau: [null, 0.25, 1.0]}
+    - {k: [1, 3, 5, 10], heading_tau: 1.0, heading_source: gyro}
+  pca: [{heading_tau: [null, 0.25, 1.0]}, {heading_tau: 1.0, heading_source: gyro}]
+  lda: [{heading_tau: [null, 1.0]}, {heading_tau: 1.0, heading_source: gyro}]
+  polynomial:
+    - {degree: [1, 2], ridge: 1.0, heading_tau: [null, 0.25, 1.0]}
+    - {degree: [1, 2], ridge: 1.0, heading_tau: 1.0, heading_source: gyro}
   mean-pose: {}
   oracle: {}
 
@@ -60,9 +99,16 @@ mixed:
   variants:                    # replace methods.ours.variants for this model
     thesis: {}
     category: {category_bonus: 2.0}                       # thesis §3.9: bonus for states of the sensed category
-    category-clip: {category_bonus: 2.0, emission: clip, start: uniform, n_clusters: [10, 30], threshold: [0.35, 0.6]}
-    category-clip-heading: {category_bonus: 2.0, emission: clip, start: uniform, n_clusters: [10, 30], threshold: [0.35, 0.6],
-                            heading_tau: [0.25, 1.0], clip_scale: [0.25, 0.5]}
+    feature-heading: {emission: feature, start: uniform, threshold: [0.35, 0.6], feature_scale: [0.25, 0.5], heading_tau: 1.0}
+    # category_switch c: an edge between two categories' clips costs c (log units) in the lattice;
+    # category_source features: the bonus goes to the category of a 1-NN vote of the last 6 windows' features
+    feature-switch: {emission: feature, start: uniform, threshold: 0.6, feature_scale: 0.5, heading_tau: 1.0,
+                     category_switch: [10.0, 30.0]}
+    feature-switch-vote: {emission: feature, start: uniform, threshold: 0.6, feature_scale: 0.5, heading_tau: 1.0,
+                          category_switch: [10.0, 30.0], category_source: features, category_neighbors: 1,
+                          category_bonus: 2.0}
+    feature-gyro: {emission: feature, start: uniform, threshold: 0.6, feature_scale: 0.5,
+                   heading_tau: 1.0, heading_source: gyro}
 
 # Mocap frames dropped at the start of a trial (after a BVH's frame-0 reference pose): the two BVH
 # conversions jump in their first frames (over 20 g of ideal acceleration in frames 2-7).

@@ -3,7 +3,8 @@
 - ``sparsemocap train CONFIG -o model.smc`` — fit ours and the baselines on the
   trials of a training config (``config/train.yaml``) and write one artifact;
 - ``sparsemocap eval [CONFIG] --out DIR`` — the held-out protocol of
-  ``config/eval.yaml``: ``DIR/table.md``, ``DIR/table.csv``, ``DIR/selection.json``, PNG plots;
+  ``config/eval.yaml``: ``DIR/table.md``, ``DIR/table.csv``, ``DIR/selection.json``,
+  ``DIR/categories.csv`` (mixed model's category accuracy), PNG plots;
 - ``sparsemocap reconstruct --model model.smc --motion TRIAL -o out.bvh`` — drive
   virtual Wii Remotes with a trial and write the reconstruction as BVH at the
   mocap frame rate, frame-aligned with the input (or ``--recording run.mcap``:
@@ -123,7 +124,7 @@ def _cmd_train(args) -> int:
 def _cmd_eval(args) -> int:
     from .config import ConfigError, load_eval_config
     from .protocol import Progress, evaluate
-    from .tables import write_csv, write_markdown, write_selection
+    from .tables import write_categories, write_csv, write_markdown, write_selection
 
     overrides = {}
     if args.frames:
@@ -156,6 +157,7 @@ def _cmd_eval(args) -> int:
     write_csv(results, out / "table.csv")
     write_markdown(results, out / "table.md", command=command, config_source=cfg["_source"])
     write_selection(results, out / "selection.json")
+    write_categories(results, out / "categories.csv")  # mixed model only
     if cfg["plots"] and not args.no_plots:
         from .plots import plot_all
         plot_all(results, out, cfg["rate"])

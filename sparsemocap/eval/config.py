@@ -142,13 +142,20 @@ EVAL_DEFAULTS = {
     "data_root": None,
     "sites": None,
     "reperformance": {"tempo": [0.85, 1.15], "period_s": [1.5, 4.0], "mounting_jitter_deg": 5.0},
-    "selection": {"folds": 3, "metric": "rms_cm"},
+    # see config/eval.yaml and sparsemocap.eval.protocol: scheme per-model | pooled; pool_reference mean-pose |
+    # best-baseline | none; single_trial blocks | blocks+reperformance | reperformance; min_category_accuracy
+    # None (no gate) or a share in [0, 1]; category_tolerance a share; add_reperformance (bool): the old name
+    # of single_trial blocks+reperformance
+    "selection": {"scheme": "per-model", "pool_reference": "mean-pose", "single_trial": "blocks", "folds": 3,
+                  "metric": "rms_cm", "min_category_accuracy": None, "category_tolerance": 0.0,
+                  "add_reperformance": None},
     "methods": {
         "ours": {"params": {"*": None}, "variants": {"*": {"*": None}}},
-        "knn": {"*": None},
-        "pca": {"*": None},
-        "lda": {"*": None},
-        "polynomial": {"*": None},
+        # a mapping of parameters (list values: candidates) or a list of such mappings (the union of their grids)
+        "knn": None,
+        "pca": None,
+        "lda": None,
+        "polynomial": None,
         "mean-pose": {"*": None},
         "oracle": {"*": None},
     },
@@ -200,6 +207,7 @@ def _validate_eval(cfg, where, lines):
         raise _err(where, lines, ("selection", "folds"), f"must be >= 2, got {cfg['selection']['folds']}")
     if cfg["selection"]["metric"] not in ("rms_cm", "rms_heading_free_cm", "mpjpe_cm"):
         raise _err(where, lines, ("selection", "metric"), f"must be rms_cm, rms_heading_free_cm or mpjpe_cm, got {cfg['selection']['metric']!r}")
+    _validate_selection(cfg["selection"], where, lines)
     if cfg["heading_alignment"] not in ("sequence", "start", "none"):
         raise _err(where, lines, ("heading_alignment",), f"must be sequence, start or none, got {cfg['heading_alignment']!r}")
     lo, hi = cfg["reperformance"]["tempo"]
@@ -218,10 +226,45 @@ def _validate_eval(cfg, where, lines):
     from .methods import BASELINES
     for name in ("knn", "pca", "lda", "polynomial"):
         known = BASELINES[name]._get_param_names()
-        for k in cfg["methods"][name]:
-            if k not in known:
-                raise _err(where, lines, ("methods", name, k), f"unknown {name} parameter '{k}' (expected one of {', '.join(known)})")
+        spec = cfg["methods"][name]
+        spec = {} if spec is None else spec
+        grids = spec if isinstance(spec, list) else [spec]
+        for i, g in enumerate(grids):
+            at = ("methods", name, i) if isinstance(spec, list) else ("methods", name)
+            if not isinstance(g, dict):
+                raise _err(where, lines, at, f"expected a mapping of {name} parameters (or a list of them), "
+                                             f"got {type(g).__name__} {g!r:.60}")
+            for k in g:
+                if k not in known:
+                    raise _err(where, lines, at + (k,), f"unknown {name} parameter '{k}' (expected one of {', '.join(known)})")
+        cfg["methods"][name] = spec
     return cfg
+
+
+def _validate_selection(sel, where, lines):
+    from .protocol import POOL_REFERENCES, SCHEMES, SINGLE_TRIAL_FOLDS
+
+    for key, allowed in (("scheme", SCHEMES), ("pool_reference", POOL_REFERENCES), ("single_trial", SINGLE_TRIAL_FOLDS)):
+        if not isinstance(sel[key], str) or sel[key] not in allowed:
+            raise _err(where, lines, ("selection", key), f"must be one of {', '.join(allowed)}, got {sel[key]!r}")
+    gate = sel["min_category_accuracy"]
+    if gate is not None and (isinstance(gate, bool) or not isinstance(gate, (int, float)) or not 0 <= gate <= 1):
+        raise _err(where, lines, ("selection", "min_category_accuracy"),
+                   f"must be null or a share in [0, 1] (0.95 = 95 %), got {gate!r}")
+    if gate is not None:
+        sel["min_category_accuracy"] = float(gate)
+    if not 0 <= sel["category_tolerance"] <= 1:
+        raise _err(where, lines, ("selection", "category_tolerance"),
+                   f"must be a share in [0, 1] (0.03 = 3 percentage points), got {sel['category_tolerance']!r}")
+    old = sel.pop("add_reperformance")
+    if old is not None:
+        if not isinstance(old, bool):
+            raise _err(where, lines, ("selection", "add_reperformance"), f"expected bool, got {type(old).__name__} {old!r}")
+        if old and sel["single_trial"] == "reperformance":
+            raise _err(where, lines, ("selection", "add_reperformance"),
+                       "contradicts single_trial: reperformance; give single_trial only")
+        if old:  # the old name of blocks + a re-performance fold
+            sel["single_trial"] = "blocks+reperformance"
 
 
 def _check_model_params(params, where, lines, path):

@@ -8,11 +8,17 @@ For every motion of the config (``config/eval.yaml``):
    tempo curve, other noise, re-strapped remotes);
 2. parameters chosen on the training data only: every candidate (each variant
    of ours, each value list of a baseline) is fitted on part of the training
-   set and scored on the rest — leave-one-trial-out when a motion has two or
-   more training trials, else ``selection.folds`` contiguous time blocks of the
-   training trial (train on the others, validate on the held-out block) — with
-   validation sensors drawn with ``seeds.validation``. ``ours`` is the variant
-   with the lowest mean validation error;
+   set and scored on the rest, with validation sensors drawn with
+   ``seeds.validation`` — leave-one-trial-out when a motion has two or more
+   training trials, else ``selection.folds`` contiguous time blocks of the
+   training trial and/or a re-performance of it (``selection.single_trial``).
+   ``selection.scheme: per-model`` takes, per model, the candidate with the
+   lowest mean validation error; ``pooled`` takes one candidate per method
+   for all single-motion models, the lowest mean over models of the
+   validation error relative to that model's ``mean-pose`` validation error
+   (:func:`pooled_choice`). The mixed model keeps only candidates whose
+   validation category accuracy reaches ``selection.min_category_accuracy``
+   (:func:`gated_choice`);
 3. every method refitted on the whole training set and run over the test take;
    errors by :mod:`sparsemocap.eval.metrics` after placing the reconstruction on
    the test body (:func:`sparsemocap.motion.retarget.pose_on_skeleton`) and
@@ -25,6 +31,7 @@ current clip has the right motion category.
 
 from __future__ import annotations
 
+import copy
 import sys
 import time
 from dataclasses import dataclass, field
@@ -38,7 +45,9 @@ from .methods import (BASELINES, make_method, mean_pose, n_clips_of, oracle_pose
                       reconstruct_canonical)
 from .takes import EvalTake, load_trial, make_take, slice_take
 
-__all__ = ["score", "MotionResult", "Row", "evaluate", "evaluate_motion", "Progress", "COLUMNS"]
+__all__ = ["score", "MotionResult", "Row", "evaluate", "evaluate_motion", "validate_motion", "fit_and_test", "choose",
+           "pooled_choice", "gated_choice", "Validation", "Progress", "COLUMNS", "SINGLE_TRIAL_FOLDS", "SCHEMES",
+           "POOL_REFERENCES", "candidates"]
 
 COLUMNS = ["motion", "method", "rms_cm", "rms_heading_free_cm", "mpjpe_cm", "jitter_ratio", "time_s", "frames"]
 _SHARED = ("length", "hop", "transition_frames")
@@ -143,6 +152,17 @@ def _seed(base: int, i: int) -> int:
     return int(np.random.SeedSequence([int(base), int(i)]).generate_state(1)[0] % (2**31))
 
 
+def candidates(cfg: dict, extra_params: dict | None = None, variants: dict | None = None) -> dict:
+    """Every candidate of every method of a checked eval config: method -> list of (label, method name, params).
+
+    Ours: each variant of ``methods.ours.variants`` (or ``variants``) over its
+    list values, on top of ``methods.ours.params`` and ``extra_params``; each
+    baseline: its mapping's grid, or the union of the grids of a list of
+    mappings; a gyro heading source without ``heading_tau`` (a no-op) is left out.
+    """
+    return _candidates(cfg, extra_params or {}, variants)
+
+
 def _candidates(cfg, extra_params: dict, variants: dict | None = None) -> dict:
     """name -> list of (label, method name, params) to choose from."""
     ours = cfg["methods"]["ours"]
@@ -155,27 +175,51 @@ def _candidates(cfg, extra_params: dict, variants: dict | None = None) -> dict:
             out["ours"].append((f"{v}[{_label(lists)}]" if lists else v, "ours", {**base, **g}))
     shared = {k: base[k] for k in _SHARED if k in base}
     for name in BASELINES:
-        grid = param_grid(cfg["methods"][name])
-        out[name] = [(_label(p), name, {**shared, **p}) for p in grid]
-    return out
+        spec = cfg["methods"][name]
+        grids = spec if isinstance(spec, list) else [spec]  # a list of mappings: the union of their grids
+        out[name] = [(_label(p), name, {**shared, **p}) for g in grids for p in param_grid(g)]
+    return {name: [c for c in cl if not _no_op(c[2])] for name, cl in out.items()}
+
+
+def _no_op(params: dict) -> bool:
+    """A gyro heading source without a heading leak changes nothing (the clips' yaw is integrated either way):
+    such a candidate would duplicate its ``heading_source: start`` twin."""
+    return params.get("heading_source", "start") != "start" and params.get("heading_tau") is None
 
 
 def _label(p: dict) -> str:
     return ",".join(f"{k}={v}" for k, v in p.items()) or "default"
 
 
-def _folds(train: list[EvalTake], val: list[EvalTake], n_blocks: int, single_category: bool, reperformed=None,
-           min_clips: int = 20, length: int = 10, hop: int | None = None):
-    """(training takes, validation takes) pairs on the training data only.
+SINGLE_TRIAL_FOLDS = ("blocks", "blocks+reperformance", "reperformance")
+SCHEMES = ("per-model", "pooled")
+POOL_REFERENCES = ("mean-pose", "best-baseline", "none")
 
-    Leave-one-trial-out for two or more trials of one category; else
-    ``n_blocks`` contiguous time blocks (train on the others, validate on the
-    held-out one, validation sensors); if that leaves fewer than ``min_clips``
-    training clips per fold, the whole training set is validated on
-    re-performances of itself (``reperformed()``: time-warped, other noise).
+
+def _folds(train: list[EvalTake], val: list[EvalTake], n_blocks: int, single_category: bool, reperformed=None,
+           min_clips: int = 20, length: int = 10, hop: int | None = None, mode: str = "blocks"):
+    """(training takes, validation takes) pairs on the training data only, and how they were made.
+
+    Leave-one-trial-out for two or more trials of one category. Otherwise, by
+    ``mode`` (``selection.single_trial``):
+
+    - ``"blocks"``: ``n_blocks`` contiguous time blocks (train on the others,
+      validate on the held-out one, validation sensors);
+    - ``"blocks+reperformance"``: those folds plus one that trains on the whole
+      training set and validates on re-performances of it (``reperformed()``:
+      time-warped, other noise, re-strapped — the same-trial test's condition);
+    - ``"reperformance"``: that re-performance fold alone.
+
+    If time blocks leave fewer than ``min_clips`` training clips in a fold, the
+    re-performance fold alone is used whatever ``mode`` says.
     """
+    if mode not in SINGLE_TRIAL_FOLDS:
+        raise ValueError(f"selection.single_trial must be one of {', '.join(SINGLE_TRIAL_FOLDS)}, got {mode!r}")
     if len(train) >= 2 and single_category:
         return [([t for j, t in enumerate(train) if j != i], [val[i]]) for i in range(len(train))], "leave-one-trial-out"
+    rp_how = "re-performance of the training trial"
+    if mode == "reperformance" and reperformed is not None:
+        return [(list(train), reperformed())], rp_how
     folds = []
     for b in range(n_blocks):
         tr, va = [], []
@@ -189,7 +233,9 @@ def _folds(train: list[EvalTake], val: list[EvalTake], n_blocks: int, single_cat
         if tr and va:
             folds.append((tr, va))
     if reperformed is not None and (not folds or min(n_clips_of([t.take for t in f[0]], length, hop) for f in folds) < min_clips):
-        return [(list(train), reperformed())], "re-performance of the training trial (too short for time blocks)"
+        return [(list(train), reperformed())], rp_how + " (too short for time blocks)"
+    if mode == "blocks+reperformance" and reperformed is not None and folds:
+        return folds + [(list(train), reperformed())], f"{n_blocks} time blocks + a {rp_how}"
     return folds, f"{n_blocks} time blocks"
 
 
@@ -198,31 +244,315 @@ def _fit(name, params, takes):
     return m.fit([t.take for t in takes])
 
 
-def _select(cands, folds, skeleton, fps, metric, progress, label, heading="sequence", failures=None):
-    """Mean validation error of every candidate; returns (best index, scores).
+# Parameters read only when decoding (the blender's heading leak and its source): candidates that differ only in these share
+# one fit, which makes a heading_tau grid almost free for the slow-to-fit baselines (polynomial).
+# tests/eval/test_fit_sharing.py checks on a real take that fit-then-set equals fitting with the value.
+DECODE_ONLY = ("heading_tau", "heading_source", "heading_sites")
 
-    A fold on which some candidate cannot be fitted or decoded (too few clips
-    for it) is left out for all candidates, so all are compared on the same
-    folds; if no fold is usable the first candidate is kept.
+
+class _FitCache:
+    """Fitted estimators by (method, fit-relevant parameters, fold); decode-only parameters set on a copy."""
+
+    def __init__(self):
+        self._store = {}
+
+    def get(self, name: str, params: dict, takes, fold) -> object:
+        fit_params = {k: v for k, v in params.items() if k not in DECODE_ONLY}
+        key = (name, fold, repr(sorted(fit_params.items())))
+        if key not in self._store:  # fitted with the first candidate's own values (a fit may check them together)
+            self._store[key] = _fit(name, params, takes)
+        est = copy.copy(self._store[key])  # learned arrays shared, never written by decoding
+        decode = {k: params[k] for k in DECODE_ONLY if k in params}
+        if decode:
+            est.set_params(**decode)
+            est._validate_params()  # what fit would have checked: "The 'heading_tau' parameter of ... must be ..."
+        return est
+
+
+def _fold_errors(cands, folds, skeleton, fps, metric, progress, label, heading="sequence", failures=None,
+                 record_categories=False):
+    """Validation error (and category accuracy) of every candidate on every fold.
+
+    Returns
+    -------
+    err : ndarray of shape (n_candidates, n_folds)
+        Mean ``metric`` over the fold's validation takes; nan where the
+        candidate could not be fitted or decoded.
+    acc : ndarray of shape (n_candidates, n_folds) or None
+        With ``record_categories``: mean over the fold's validation takes of the
+        share of observations whose best path is in the take's category.
     """
     err = np.full((len(cands), len(folds)), np.nan)
+    acc = np.full((len(cands), len(folds)), np.nan) if record_categories else None
+    fits = _FitCache()
     for ci, (lab, name, params) in enumerate(cands):
         for fi, (tr, va) in enumerate(folds):
             try:
-                m = _fit(name, params, tr)
-                e = [score(reconstruct_canonical(m, v.sensors, skeleton, fps).canonical, v.canonical, canonical_rest(skeleton),
-                           canonical_rest(v.truth.skeleton), heading)[metric] for v in va]
+                m = fits.get(name, params, tr, fi)
+                e, a = [], []
+                for v in va:
+                    r = reconstruct_canonical(m, v.sensors, skeleton, fps, record_categories)
+                    e.append(score(r.canonical, v.canonical, canonical_rest(skeleton), canonical_rest(v.truth.skeleton),
+                                   heading)[metric])
+                    if record_categories and r.categories is not None:
+                        cats = m.clips_.categories
+                        want = cats.index(v.take.category) if v.take.category in cats else -2
+                        a.append(float(np.mean(r.categories == want)))
                 err[ci, fi] = float(np.mean(e))
+                if a:
+                    acc[ci, fi] = float(np.mean(a))
             except Exception as e:  # noqa: BLE001 - a failing candidate must not stop the evaluation
                 msg = f"candidate {name}[{lab}] failed on fold {fi + 1}: {type(e).__name__}: {e}"
                 progress(f"{label}: {msg}")
                 if failures is not None:
                     failures.append(msg)
-    ok = np.all(np.isfinite(err), axis=0)
-    if not ok.any():
-        return 0, np.full(len(cands), np.nan)
-    scores = err[:, ok].mean(axis=1)
-    return int(np.argmin(scores)), scores
+    return err, acc
+
+
+def _usable(err: np.ndarray) -> np.ndarray:
+    """Folds on which every candidate was scored (the others are left out for all, so all compare alike)."""
+    return np.all(np.isfinite(err), axis=0)
+
+
+def pooled_choice(errors: np.ndarray, reference: np.ndarray | None = None) -> tuple[int, np.ndarray]:
+    """One candidate for several models: the lowest mean over models of the (relative) validation error.
+
+    Parameters
+    ----------
+    errors : ndarray of shape (n_models, n_candidates)
+        Mean validation error of each candidate on each model (cm); nan: not scored.
+    reference : ndarray of shape (n_models,), optional
+        Each model's reference validation error (e.g. its mean-pose row, cm);
+        errors are divided by it so that every model weighs alike whatever its
+        error scale. None: raw errors are averaged.
+
+    Returns
+    -------
+    best : int
+        Index of the candidate with the lowest pooled score (-1 if none is scored on every model).
+    pooled : ndarray of shape (n_candidates,)
+        Mean over models of ``errors / reference``; nan for a candidate not
+        scored on every model (it cannot be compared on the same footing).
+
+    Examples
+    --------
+    >>> best, s = pooled_choice(np.array([[2.0, 1.0], [4.0, 6.0]]), np.array([2.0, 8.0]))
+    >>> best, s.tolist()  # candidate 0: (1 + 0.5) / 2; candidate 1: (0.5 + 0.75) / 2
+    (1, [0.75, 0.625])
+    """
+    e = np.asarray(errors, float)
+    if e.ndim != 2:
+        raise ValueError(f"errors must have shape (n_models, n_candidates), got {e.shape}")
+    if reference is not None:
+        r = np.asarray(reference, float)
+        if r.shape != (e.shape[0],):
+            raise ValueError(f"reference must have shape ({e.shape[0]},) (one per model), got {r.shape}")
+        if not np.all(np.isfinite(r) & (r > 0)):
+            raise ValueError(f"reference errors must be finite and > 0, got {r.tolist()}")
+        e = e / r[:, None]
+    pooled = e.mean(axis=0)  # nan wherever a model did not score the candidate
+    if not np.isfinite(pooled).any():
+        return -1, pooled
+    return int(np.nanargmin(pooled)), pooled
+
+
+def gated_choice(errors: np.ndarray, accuracy: np.ndarray, min_accuracy: float | None,
+                 tolerance: float = 0.0) -> tuple[int, np.ndarray]:
+    """The lowest validation error among candidates whose validation category accuracy reaches ``min_accuracy``.
+
+    The category decision is a stated requirement (≥ 95 % for the mixed model),
+    so it may bound the choice; error decides among the candidates that meet it.
+    If none does, the candidates within ``tolerance`` of the highest accuracy
+    are eligible: accuracy differences smaller than the validation noise
+    cannot rank candidates, error can.
+
+    Parameters
+    ----------
+    errors, accuracy : ndarray of shape (n_candidates,)
+        Mean validation error and category accuracy (share in [0, 1]; nan: unknown).
+    min_accuracy : float or None
+        None: no gate, the lowest error wins.
+    tolerance : float, default=0.0
+        Share (0.03 = 3 percentage points) below the best accuracy still
+        eligible when no candidate reaches ``min_accuracy``.
+
+    Returns
+    -------
+    best : int
+    eligible : ndarray of bool, shape (n_candidates,)
+
+    Examples
+    --------
+    >>> gated_choice(np.array([1.0, 2.0, 3.0]), np.array([0.90, 0.96, 0.99]), 0.95)
+    (1, array([False,  True,  True]))
+    >>> gated_choice(np.array([1.0, 2.0, 3.0]), np.array([0.70, 0.73, 0.74]), 0.95, tolerance=0.02)
+    (1, array([False,  True,  True]))
+    """
+    e = np.asarray(errors, float)
+    a = np.asarray(accuracy, float)
+    if e.shape != a.shape or e.ndim != 1:
+        raise ValueError(f"errors and accuracy must be two (n_candidates,) arrays, got {e.shape} and {a.shape}")
+    finite = np.isfinite(e)
+    if not finite.any():
+        return -1, np.zeros(len(e), bool)
+    if min_accuracy is None:
+        eligible = finite.copy()
+    else:
+        a = np.where(np.isfinite(a) & finite, a, -np.inf)
+        eligible = a >= min_accuracy
+        if not eligible.any():
+            eligible = a >= a.max() - tolerance - 1e-12
+    return int(np.argmin(np.where(eligible, e, np.inf))), eligible
+
+
+@dataclass
+class Validation:
+    """What parameter selection saw for one model (training data only).
+
+    Attributes
+    ----------
+    name, how : str
+        Model name; how its folds were made.
+    n_folds : int
+    candidates : dict of method -> list of (label, method name, params)
+    errors : dict of method -> ndarray of shape (n_candidates, n_folds)
+        Validation error per candidate and fold (cm, ``metric``); nan: failed.
+        A method with one candidate only is not scored (absent).
+    mean_pose : ndarray of shape (n_folds,)
+        The mean training pose's validation error per fold (cm), the reference
+        of the pooled scheme.
+    category_accuracy : ndarray of shape (n_candidates_of_ours, n_folds) or None
+    """
+
+    name: str
+    how: str
+    n_folds: int
+    metric: str
+    candidates: dict
+    errors: dict
+    mean_pose: np.ndarray
+    category_accuracy: np.ndarray | None = None
+    failures: list = field(default_factory=list)
+
+    def scores(self, method: str) -> np.ndarray:
+        """(n_candidates,) mean validation error over the folds every candidate of ``method`` was scored on."""
+        err = self.errors[method]
+        ok = _usable(err)
+        return err[:, ok].mean(axis=1) if ok.any() else np.full(len(err), np.nan)
+
+    def reference(self, method: str, kind: str = "mean-pose") -> float:
+        """The pooled scheme's reference error of this model for ``method``: mean-pose on the same folds, or
+        the lowest validation error of any baseline candidate (``"best-baseline"``), or 1 (``"none"``)."""
+        if kind == "none":
+            return 1.0
+        if kind == "best-baseline":
+            vals = [np.nanmin(self.scores(b)) for b in BASELINES if b in self.errors and np.isfinite(self.scores(b)).any()]
+            return float(min(vals)) if vals else float("nan")
+        ok = _usable(self.errors[method])
+        return float(self.mean_pose[ok].mean()) if ok.any() else float("nan")
+
+    def category_scores(self) -> np.ndarray | None:
+        """(n_candidates,) mean validation category accuracy of ours's candidates over the usable folds."""
+        if self.category_accuracy is None:
+            return None
+        ok = _usable(self.errors["ours"])
+        return self.category_accuracy[:, ok].mean(axis=1) if ok.any() else np.full(len(self.category_accuracy), np.nan)
+
+
+def validate_motion(name: str, train: list[EvalTake], val: list[EvalTake], cfg: dict, extra_params: dict, progress,
+                    reperformed=None, variants: dict | None = None, record_categories: bool = False) -> Validation:
+    """Score every candidate of every method on folds of the training data (:func:`_folds`).
+
+    Parameters
+    ----------
+    train, val : list of EvalTake
+        Training takes (training seed) and the same trials with validation sensors.
+    reperformed : callable, optional
+        Returns re-performances of the training trials (validation seed).
+    variants : dict, optional
+        Variants of ours instead of the config's ``methods.ours.variants``.
+    record_categories : bool
+        Also measure ours's category accuracy on the validation folds (mixed model).
+    """
+    skeleton = _ref_skeleton(train)
+    fps = cfg["rate"]
+    sel = cfg["selection"]
+    metric = sel["metric"]
+    cats = sorted({t.take.category for t in train})
+    ours_params = {**cfg["methods"]["ours"]["params"], **extra_params}
+    folds, how = _folds(train, val, sel["folds"], len(cats) == 1, reperformed, length=ours_params.get("length", 10),
+                        hop=ours_params.get("hop"), mode=sel["single_trial"])
+    cands = _candidates(cfg, extra_params, variants)
+    pred_rest = canonical_rest(skeleton)
+    idx = _canon_idx(skeleton)
+    mp = np.array([np.mean([score(mean_pose([t.take.positions[:, idx] for t in tr], v.n_frames), v.canonical, pred_rest,
+                                  canonical_rest(v.truth.skeleton), cfg["heading_alignment"])[metric] for v in va])
+                   for tr, va in folds])
+    v = Validation(name, how, len(folds), metric, cands, {}, mp)
+    for mname, cl in cands.items():
+        if len(cl) == 1 and mname != "ours":
+            continue
+        progress(f"{name}: validating {mname}: {len(cl)} candidates on {len(folds)} folds ({how})")
+        rec = record_categories and mname == "ours"
+        err, acc = _fold_errors(cl, folds, skeleton, fps, metric, progress, name, cfg["heading_alignment"], v.failures, rec)
+        v.errors[mname] = err
+        if rec:
+            v.category_accuracy = acc
+    return v
+
+
+def choose(validations: list[Validation], scheme: str = "per-model", reference: str = "mean-pose",
+           min_category_accuracy: float | None = None, category_tolerance: float = 0.0) -> tuple[list[dict], list[dict]]:
+    """The chosen candidate of every method for every model, and what the choice was based on.
+
+    ``per-model``: each model takes its own lowest validation error (the mixed
+    model, with categories recorded, through :func:`gated_choice`).
+    ``pooled``: every model takes the one candidate of :func:`pooled_choice`
+    over all the models given (those must share their candidate labels; a
+    label missing from some model is not eligible). Pass single-motion models
+    only; the mixed model is chosen per model.
+
+    Returns
+    -------
+    chosen : list of dict of method -> label, one per validation
+    basis : list of dict of method -> {label: pooled or per-model score}
+    """
+    if scheme not in SCHEMES:
+        raise ValueError(f"selection.scheme must be one of {', '.join(SCHEMES)}, got {scheme!r}")
+    if reference not in POOL_REFERENCES:
+        raise ValueError(f"selection.pool_reference must be one of {', '.join(POOL_REFERENCES)}, got {reference!r}")
+    chosen = [{m: c[0][0] for m, c in v.candidates.items()} for v in validations]
+    basis = [{} for _ in validations]
+    methods = sorted({m for v in validations for m in v.errors}, key=lambda m: (m != "ours", m))
+    for m in methods:
+        if scheme == "pooled" and len(validations) > 1:
+            labels = [c[0] for c in validations[0].candidates[m]]
+            common = [lab for lab in labels if all(lab in [c[0] for c in v.candidates[m]] for v in validations)]
+            E = np.full((len(validations), len(common)), np.nan)
+            ref = np.empty(len(validations))
+            for i, v in enumerate(validations):
+                if m not in v.errors:
+                    continue
+                s = dict(zip((c[0] for c in v.candidates[m]), v.scores(m)))
+                E[i] = [s[lab] for lab in common]
+                ref[i] = v.reference(m, reference)
+            best, pooled = pooled_choice(E, ref)
+            for i in range(len(validations)):
+                chosen[i][m] = common[max(best, 0)]
+                basis[i][m] = {lab: float(p) for lab, p in zip(common, pooled)}
+            continue
+        for i, v in enumerate(validations):
+            if m not in v.errors:
+                continue
+            sc = v.scores(m)
+            acc = v.category_scores() if m == "ours" else None
+            if acc is not None:
+                best, _ = gated_choice(sc, acc, min_category_accuracy, category_tolerance)
+            else:
+                best = int(np.nanargmin(sc)) if np.isfinite(sc).any() else 0
+            chosen[i][m] = v.candidates[m][max(best, 0)][0]
+            basis[i][m] = {c[0]: float(x) for c, x in zip(v.candidates[m], sc)}
+    return chosen, basis
 
 
 def _row(motion, method, s, seconds, frames, note=""):
@@ -233,47 +563,45 @@ def _row(motion, method, s, seconds, frames, note=""):
                note, s["per_frame"])
 
 
-def evaluate_motion(name: str, train: list[EvalTake], val: list[EvalTake], tests: dict, cfg: dict, extra_params: dict,
-                    progress, same_trial: set = frozenset(), record_categories: bool = False,
-                    reperformed=None, variants: dict | None = None) -> MotionResult:
-    """Select, fit and test every method for one model.
+def _selection_record(v: Validation, chosen: dict, basis: dict, scheme: str, reference: str, gate,
+                      tolerance: float = 0.0) -> dict:
+    """The JSON-able account of one model's choice (``selection.json``, ``table.md``)."""
+    rec = {"how": v.how, "folds": v.n_folds, "metric": v.metric, "scheme": scheme, "chosen": dict(chosen),
+           "scores": {m: {c[0]: float(s) for c, s in zip(v.candidates[m], v.scores(m))} for m in v.errors},
+           "failures": list(v.failures)}
+    if scheme == "pooled":
+        rec["pool_reference"] = reference
+        rec["pooled_scores"] = basis
+        rec["reference_cm"] = {m: v.reference(m, reference) for m in v.errors}
+    acc = v.category_scores()
+    if acc is not None:
+        rec["min_category_accuracy"] = gate
+        if gate is not None:
+            ok = acc >= gate
+            rec["category_gate"] = (f"{int(ok.sum())} of {len(acc)} candidates reach it" if ok.any() else
+                                    f"none reaches it (best {100 * np.nanmax(acc):.1f} %): candidates within "
+                                    f"{100 * tolerance:.0f} points of the best were eligible")
+        rec["validation_category_accuracy"] = {c[0]: float(a) for c, a in zip(v.candidates["ours"], acc)}
+    return rec
+
+
+def fit_and_test(name: str, train: list[EvalTake], tests: dict, cfg: dict, validation: Validation, chosen: dict,
+                selection: dict, progress, same_trial: set = frozenset(), record_categories: bool = False) -> MotionResult:
+    """Fit every method's chosen candidate (and every candidate of ours) on the whole training set; test.
 
     Parameters
     ----------
-    name : str
-        Model name (motion, or "mixed").
-    train, val : list of EvalTake
-        Training takes (training seed) and the same trials with validation sensors.
     tests : dict of row label -> (EvalTake, category)
         Test takes (several for the mixed model).
-    variants : dict, optional
-        Variants of ours to choose from instead of the config's ``methods.ours.variants``.
-    reperformed : callable, optional
-        Returns re-performances of the training trials (validation seed), for
-        training sets too short for time-block folds.
+    chosen : dict of method -> candidate label
+    selection : dict
+        The record of the choice (:func:`_selection_record`), kept in the result.
     """
     skeleton = _ref_skeleton(train)
     fps = cfg["rate"]
-    metric = cfg["selection"]["metric"]
     sh = cfg["heading_alignment"]
-    cats = sorted({t.take.category for t in train})
-    ours_params = {**cfg["methods"]["ours"]["params"], **extra_params}
-    folds, how = _folds(train, val, cfg["selection"]["folds"], len(cats) == 1, reperformed,
-                        length=ours_params.get("length", 10), hop=ours_params.get("hop"))
-    selection = {"how": how, "folds": len(folds), "metric": metric, "chosen": {}, "scores": {}, "failures": []}
-    chosen = {}
-    for mname, cands in _candidates(cfg, extra_params, variants).items():
-        if len(cands) == 1 and mname != "ours":
-            chosen[mname] = cands[0]
-            selection["chosen"][mname] = cands[0][0]
-            continue
-        progress(f"{name}: choosing {mname} among {len(cands)} on {len(folds)} folds ({how})")
-        best, sc = _select(cands, folds, skeleton, fps, metric, progress, name, sh, selection["failures"])
-        chosen[mname] = cands[best]
-        selection["chosen"][mname] = cands[best][0]
-        selection["scores"][mname] = {c[0]: float(s) for c, s in zip(cands, sc)}
-        if mname == "ours":
-            chosen["_ours_all"] = cands
+    cands = validation.candidates
+    fitted, fits = {}, _FitCache()
     result = MotionResult(name, [], selection)
     result.train_frames = int(sum(t.n_frames for t in train))
     train_canon = [t.take.positions[:, _canon_idx(skeleton)] for t in train]
@@ -283,9 +611,9 @@ def evaluate_motion(name: str, train: list[EvalTake], val: list[EvalTake], tests
         """(score dict, seconds, categories) or (None, 0, None) when the method fails on this test."""
         try:
             key = (mname, lab)
-            if key not in chosen:
-                chosen[key] = _fit(mname, params, train)
-            r = reconstruct_canonical(chosen[key], test.sensors, skeleton, fps, cats)
+            if key not in fitted:
+                fitted[key] = fits.get(mname, params, train, "all")
+            r = reconstruct_canonical(fitted[key], test.sensors, skeleton, fps, cats)
             return score(r.canonical, test.canonical, pred_rest, canonical_rest(test.truth.skeleton), sh), r.seconds, r.categories
         except Exception as e:  # noqa: BLE001 - report the failure as a row, keep evaluating
             progress(f"{name}: {mname}[{lab}] FAILED on the test take: {type(e).__name__}: {e}")
@@ -297,20 +625,24 @@ def evaluate_motion(name: str, train: list[EvalTake], val: list[EvalTake], tests
         note = "same-trial" if label in same_trial else ""
         progress(f"{name}: testing on {label} ({test.info['trial']}, {F} frames)")
         ours_rows = {}
-        for vlabel, _, params in chosen["_ours_all"]:
+        for vlabel, _, params in cands["ours"]:
             s, sec, cats = run("ours", vlabel, params, test, record_categories)
             ours_rows[vlabel] = _row(label, f"ours:{vlabel}", s, sec, F, note)
             if cats is not None:
-                model = chosen[("ours", vlabel)]
+                model = fitted[("ours", vlabel)]
                 want = model.clips_.categories.index(category) if category in model.clips_.categories else -2
                 result.category_accuracy[(label, vlabel)] = float(np.mean(cats == want))
-        best = selection["chosen"]["ours"]
+        best = chosen["ours"]
         r = ours_rows[best]
+        extra = ""
+        if (label, best) in result.category_accuracy:
+            extra = f"; category {100 * result.category_accuracy[(label, best)]:.1f} %"
         result.rows.append(Row(label, "ours", r.rms_cm, r.rms_heading_free_cm, r.mpjpe_cm, r.jitter_ratio, r.time_s, F,
-                               (note + " " if note else "") + f"= ours:{best}", r.per_frame))
-        result.model = chosen.get(("ours", best))
+                               (note + " " if note else "") + f"= ours:{best}{extra}", r.per_frame))
+        result.model = fitted.get(("ours", best))
         for mname in BASELINES:
-            lab, _, params = chosen[mname]
+            lab = chosen[mname]
+            params = next(p for c, _, p in cands[mname] if c == lab)
             s, sec, _ = run(mname, lab, params, test)
             result.rows.append(_row(label, mname, s, sec, F, note))
         t0 = time.perf_counter()
@@ -324,6 +656,21 @@ def evaluate_motion(name: str, train: list[EvalTake], val: list[EvalTake], tests
                                 time.perf_counter() - t0, F, note))
         result.rows.extend(ours_rows.values())
     return result
+
+
+def evaluate_motion(name: str, train: list[EvalTake], val: list[EvalTake], tests: dict, cfg: dict, extra_params: dict,
+                    progress, same_trial: set = frozenset(), record_categories: bool = False,
+                    reperformed=None, variants: dict | None = None) -> MotionResult:
+    """Select (per model, :func:`choose`), fit and test every method for one model.
+
+    Parameters as :func:`validate_motion` and :func:`fit_and_test`.
+    """
+    v = validate_motion(name, train, val, cfg, extra_params, progress, reperformed, variants, record_categories)
+    gate = cfg["selection"]["min_category_accuracy"]
+    (chosen,), (basis,) = choose([v], "per-model", min_category_accuracy=gate,
+                                 category_tolerance=cfg["selection"]["category_tolerance"])
+    sel = _selection_record(v, chosen, basis, "per-model", "", gate, cfg["selection"]["category_tolerance"])
+    return fit_and_test(name, train, tests, cfg, v, chosen, sel, progress, same_trial, record_categories)
 
 
 def _ref_skeleton(train):
@@ -349,7 +696,7 @@ def evaluate(cfg: dict, progress=None, threads: int | None = 1) -> list[MotionRe
     cache = _TakeCache(cfg)
     seeds = cfg["seeds"]
     rp = cfg["reperformance"]
-    results = []
+    results, single = [], []
     specs = {m["name"]: m for m in cfg["motions"]}
 
     def test_of(m, skeleton):
@@ -370,8 +717,15 @@ def evaluate(cfg: dict, progress=None, threads: int | None = 1) -> list[MotionRe
             return [cache.get(t, category=m["category"], seed=_seed(seeds["validation"], 50 + i), skeleton=ref, warp=warp,
                               jitter=rp["mounting_jitter_deg"]) for i, t in enumerate(m["train"])]
 
-        res = evaluate_motion(m["name"], train, val, {m["name"]: (test, m["category"])}, cfg, m["params"], progress,
-                              same_trial={m["name"]} if m["same_trial"] else set(), reperformed=reperformed)
+        v = validate_motion(m["name"], train, val, cfg, m["params"], progress, reperformed=reperformed)
+        single.append((m, train, test, v))
+    # every single-motion model's validation is known before any choice: the pooled scheme needs them all
+    sel = cfg["selection"]
+    chosen, basis = choose([s[3] for s in single], sel["scheme"], sel["pool_reference"])
+    for (m, train, test, v), ch, ba in zip(single, chosen, basis):
+        rec = _selection_record(v, ch, ba, sel["scheme"] if len(single) > 1 else "per-model", sel["pool_reference"], None)
+        res = fit_and_test(m["name"], train, {m["name"]: (test, m["category"])}, cfg, v, ch, rec, progress,
+                           same_trial={m["name"]} if m["same_trial"] else set())
         res.same_trial = m["same_trial"]
         results.append(res)
     mixed = cfg["mixed"]
@@ -380,7 +734,7 @@ def evaluate(cfg: dict, progress=None, threads: int | None = 1) -> list[MotionRe
         progress(f"{mixed['name']}: one model on {', '.join(names)}")
         first = specs[names[0]]
         ref = load_trial(first["train"][0], cfg["data_root"]).skeleton
-        train, val, tests, same = [], [], {}, set()
+        train, val, tests, same, again = [], [], {}, set(), []
         k = 0
         for n in names:
             m = specs[n]
@@ -388,13 +742,22 @@ def evaluate(cfg: dict, progress=None, threads: int | None = 1) -> list[MotionRe
                 et = cache.get(t, category=m["category"], seed=_seed(seeds["train"], 100 + k), skeleton=ref)
                 train.append(et)
                 val.append(cache.get(t, category=m["category"], seed=_seed(seeds["validation"], 100 + k), skeleton=ref))
+                again.append((t, m["category"], _seed(seeds["validation"], 150 + k)))
                 k += 1
             label = f"{mixed['name']}: {n}"
             tests[label] = (test_of(m, ref), m["category"])
             if m["same_trial"]:
                 same.add(label)
+
+        def reperformed_all(ref=ref):
+            warp = {"tempo": rp["tempo"], "period_s": rp["period_s"]}
+            return [cache.get(t, category=c, seed=sd, skeleton=ref, warp=warp, jitter=rp["mounting_jitter_deg"])
+                    for t, c, sd in again]
+
+        # the mixed model's folds follow selection.single_trial too (time blocks of every take, and with
+        # blocks+reperformance one more fold: the whole training set validated on re-performances of its takes)
         res = evaluate_motion(mixed["name"], train, val, tests, cfg, mixed["params"], progress, same_trial=same,
-                              record_categories=True, variants=mixed["variants"] or None)
+                              record_categories=True, reperformed=reperformed_all, variants=mixed["variants"] or None)
         results.append(res)
     return results
 

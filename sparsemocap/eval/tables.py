@@ -9,7 +9,8 @@ from pathlib import Path
 
 from .protocol import COLUMNS
 
-__all__ = ["write_csv", "write_markdown", "margins", "write_selection", "seed_spread"]
+__all__ = ["write_csv", "write_markdown", "margins", "write_selection", "seed_spread", "category_rows",
+           "category_table", "write_categories"]
 
 BASELINE_NAMES = ("knn", "pca", "lda", "polynomial")
 
@@ -105,17 +106,78 @@ def write_markdown(results, path, command: str = "", config_source: str = "") ->
     for res in results:
         sel = res.selection
         chosen = ", ".join(f"{k}: {v}" for k, v in sel["chosen"].items())
-        lines.append(f"- **{res.motion}** ({sel['how']}, {sel['folds']} folds, by {sel['metric']}): {chosen}")
+        scheme = sel.get("scheme", "per-model")
+        how = f"{sel['how']}, {sel['folds']} folds, by {sel['metric']}, {scheme}"
+        if scheme == "pooled":
+            how += f" relative to {sel.get('pool_reference', 'mean-pose')}"
+        if sel.get("min_category_accuracy") is not None:
+            how += (f", category accuracy >= {100 * sel['min_category_accuracy']:.0f} % on validation: "
+                    f"{sel.get('category_gate', '')}")
+        lines.append(f"- **{res.motion}** ({how}): {chosen}")
         if "ours" in sel.get("scores", {}):
             sc = ", ".join(f"{k} {_fmt(v, 2)}" for k, v in sel["scores"]["ours"].items())
-            lines.append(f"  - ours variants, validation {sel['metric']}: {sc}")
-    cats = [(res.motion, k, v) for res in results for k, v in res.category_accuracy.items()]
-    if cats:
+            lines.append(f"  - ours candidates, validation {sel['metric']}: {sc}")
+        if scheme == "pooled" and "ours" in sel.get("pooled_scores", {}):
+            sc = ", ".join(f"{k} {_fmt(v, 3)}" for k, v in sel["pooled_scores"]["ours"].items())
+            lines.append(f"  - ours candidates, pooled score (mean over models of validation / reference): {sc}")
+    table = category_table(results)
+    if table:
         lines += ["", "## Mixed model: motion category of the best path", "",
-                  "| test | variant | category accuracy |", "|---|---|---|"]
-        for _, (label, variant), acc in cats:
-            lines.append(f"| {label} | ours:{variant} | {100 * acc:.1f} % |")
+                  "Share of test observations whose best Viterbi path is in a clip of the test's category "
+                  "(target >= 95 %); validation: the same on the selection folds (training data). "
+                  "<- marks the candidate chosen on training data.", ""] + table
     path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def category_rows(results) -> list[dict]:
+    """One dict per (model, test, candidate of ours) with a recorded category accuracy.
+
+    Keys: ``model``, ``test``, ``variant``, ``chosen`` (bool), ``category_accuracy``
+    (test share in [0, 1]), ``validation_category_accuracy`` (the selection
+    folds' share, nan if not measured).
+    """
+    out = []
+    for res in results:
+        val = res.selection.get("validation_category_accuracy", {})
+        best = res.selection.get("chosen", {}).get("ours")
+        for (label, variant), acc in res.category_accuracy.items():
+            out.append({"model": res.motion, "test": label, "variant": variant, "chosen": variant == best,
+                        "category_accuracy": float(acc), "validation_category_accuracy": float(val.get(variant, float("nan")))})
+    return out
+
+
+def category_table(results) -> list[str]:
+    """Markdown lines: candidates of ours × tests, test category accuracy, plus the validation figure."""
+    rows = category_rows(results)
+    if not rows:
+        return []
+    tests = list(dict.fromkeys(r["test"] for r in rows))
+    variants = list(dict.fromkeys((r["model"], r["variant"]) for r in rows))
+    by = {(r["model"], r["variant"], r["test"]): r for r in rows}
+    lines = ["| variant | " + " | ".join(tests) + " | min | validation |", "|---|" + "---:|" * (len(tests) + 2)]
+    for model, variant in variants:
+        cells = [by.get((model, variant, t)) for t in tests]
+        accs = [c["category_accuracy"] for c in cells if c]
+        first = next(c for c in cells if c)
+        name = f"ours:{variant}" + (" <-" if first["chosen"] else "")
+        va = first["validation_category_accuracy"]
+        lines.append("| " + " | ".join([name] + [f"{100 * c['category_accuracy']:.1f} %" if c else "" for c in cells]
+                                       + [f"{100 * min(accs):.1f} %", "" if math.isnan(va) else f"{100 * va:.1f} %"]) + " |")
+    return lines
+
+
+def write_categories(results, path) -> Path | None:
+    """``categories.csv``: ``model,test,variant,chosen,category_accuracy,validation_category_accuracy`` (shares)."""
+    rows = category_rows(results)
+    if not rows:
+        return None
+    path = Path(path)
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (_fmt(v, 4) if isinstance(v, float) else v) for k, v in r.items()})
     return path
 
 

@@ -142,3 +142,53 @@ def test_reconstruct_from_a_recording(tmp_path, shared_data):
     rec = load_motion(out)
     assert rec.fps == pytest.approx(60.0) and 50 <= rec.n_frames <= 61  # about 1 s on the 60 fps frame clock
     assert main(["reconstruct", "--model", str(model), "-o", str(out)]) == 2  # neither --motion nor --recording
+
+
+POOLED = """\
+seeds: {{train: 1, test: 2, validation: 3}}
+data_root: {data}
+frames: 240
+selection: {{scheme: pooled, single_trial: blocks+reperformance, folds: 2, min_category_accuracy: 0.95,
+             category_tolerance: 0.03}}
+methods:
+  ours:
+    params: {{n_clusters: 4}}
+    variants: {{thesis: {{}}, feature: {{emission: feature, start: uniform, threshold: 0.5, feature_scale: [0.25, 1.0]}}}}
+  knn: {{k: [1, 3]}}
+motions:
+  - {{name: walking, train: ["02_01"], test: "02_02"}}
+  - {{name: running, train: ["02_03"], test: "09_06"}}
+mixed: {{motions: [walking, running], variants: {{thesis: {{}}, feature: {{emission: feature, start: uniform}}}}}}
+"""
+
+
+def test_eval_pooled_selection_and_the_category_gate_end_to_end(tmp_path, shared_data):
+    import json
+
+    cfg = tmp_path / "pooled.yaml"
+    cfg.write_text(POOLED.format(data=shared_data))
+    out = tmp_path / "out"
+    assert main(["eval", str(cfg), "--out", str(out), "-q", "--no-plots"]) == 0
+    sel = json.loads((out / "selection.json").read_text())
+    walk, run, mixed = sel["walking"], sel["running"], sel["mixed"]
+    # one candidate per method for both single-motion models, the lowest pooled score
+    assert walk["scheme"] == run["scheme"] == "pooled" and walk["chosen"] == run["chosen"]
+    pooled = walk["pooled_scores"]["ours"]
+    assert walk["chosen"]["ours"] == min(pooled, key=pooled.get)
+    # the pooled score is the mean over the two models of validation / mean-pose validation (recomputed here)
+    for lab, p in pooled.items():
+        want = np.mean([m["scores"]["ours"][lab] / m["reference_cm"]["ours"] for m in (walk, run)])
+        assert p == pytest.approx(want)
+    # 120 model frames are too few for two blocks of >= 20 clips: a re-performance of the trial validates
+    assert walk["how"] == "re-performance of the training trial (too short for time blocks)" and walk["folds"] == 1
+    # the mixed model: chosen on its own, among candidates that pass the category gate (or its tolerance band)
+    assert mixed["scheme"] == "per-model"
+    acc, err = mixed["validation_category_accuracy"], mixed["scores"]["ours"]
+    best = max(acc.values())
+    ok = [k for k, a in acc.items() if a >= 0.95] or [k for k, a in acc.items() if a >= best - 0.03 - 1e-12]
+    assert mixed["chosen"]["ours"] == min(ok, key=err.get)
+    with (out / "categories.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert {r["test"] for r in rows} == {"mixed: walking", "mixed: running"}
+    assert sum(r["chosen"] == "True" for r in rows) == 2  # the chosen candidate, once per test
+    assert "| ours:" + mixed["chosen"]["ours"] + " <- |" in (out / "table.md").read_text()
