@@ -26,15 +26,20 @@ from threadpoolctl import threadpool_limits
 
 from sparsemocap.eval.config import load_eval_config
 from sparsemocap.eval.methods import BASELINES, make_method
-from sparsemocap.eval.protocol import Progress, _seed, evaluate
+from sparsemocap.eval.protocol import Progress, _seed, candidates, evaluate
 from sparsemocap.eval.takes import load_trial, make_take
 
 THESIS = ["walking", "running", "sword playing", "baseball pitch", "basketball free throw"]
 
 
+OURS = "feature-gyro"
+
+
 def bench_training(cfg) -> dict:
     out = {"motions": {}, "synth_s": 0.0, "ours_fit_s": 0.0, "baselines_fit_s": 0.0}
-    ours_params = dict(cfg["methods"]["ours"]["params"])
+    cands = candidates(cfg)
+    # ours as the variant the evaluation chooses (feature-gyro, docs/results.md), each baseline as its first candidate
+    ours_params = dict(next((c for c in cands["ours"] if c[0] == OURS), cands["ours"][-1])[2])
     for m in cfg["motions"]:
         if m["name"] not in THESIS:
             continue
@@ -47,8 +52,7 @@ def bench_training(cfg) -> dict:
         make_method("ours", {**ours_params, **m["params"]}).fit(takes)
         t2 = time.perf_counter()
         for name, cls in BASELINES.items():
-            params = {k: (v[0] if isinstance(v, list) else v) for k, v in cfg["methods"][name].items()}
-            make_method(name, params).fit(takes)
+            make_method(name, dict(cands[name][0][2])).fit(takes)
         t3 = time.perf_counter()
         out["motions"][m["name"]] = {"frames": int(sum(t.n_frames for t in takes)), "synth_s": t1 - t0,
                                      "ours_fit_s": t2 - t1, "baselines_fit_s": t3 - t2}
