@@ -12,21 +12,25 @@ sites: null                # null: the four default sites (config/sensors.yaml)
 frames: null               # only the first N mocap frames of each trial (quick runs)
 methods: [ours, knn, pca, lda, polynomial]
 
-# sparsemocap.model.ReconstructionModel parameters (thesis §5 values). The held-out evaluation
-# (docs/results.md) chose, on training data, emission: feature, start: uniform, feature_scale 0.25-1,
-# mostly threshold: 0.5 instead. (The live graph's stages need `feature` handled like `clip` first.)
+# sparsemocap.model.ReconstructionModel parameters: the variant the held-out evaluation chose on
+# training data (`feature-gyro`, docs/results.md). The thesis's own: emission: hard, start: first,
+# and no heading_tau / heading_source.
 model:
   length: 10               # D, frames per clip
   n_clusters: 10           # M
-  threshold: 0.2           # G_threshold (0.35 for a mix of motions)
+  threshold: 0.5           # G_threshold (thesis: 0.2 for one motion, 0.35 for a mix)
   window: 3                # m, Viterbi window
   n_paths: 3               # v, paths kept for blending
   p_threshold: 0.2
-  emission: hard           # hard (thesis eq. 17) | soft | clip | feature (weighted-PCA space; see docs/results.md)
-  start: first             # first (thesis eq. 18) | uniform
+  emission: feature        # hard (thesis eq. 17) | soft | clip | feature (weighted-PCA space; see docs/results.md)
+  start: uniform           # first (thesis eq. 18) | uniform
+  feature_scale: 0.5       # sigma of the feature emission, x the median nearest-neighbour distance of the clips
+  heading_tau: 1.0         # s; the blended heading is pulled toward the gyro-sensed heading with this time constant
+  heading_source: gyro     # start | gyro (heading change sensed at the ankles)
 
+# every baseline gets the same heading handling (the evaluation chose it for them too)
 baselines:
-  knn: {k: 5}
-  pca: {}
-  lda: {}
-  polynomial: {degree: 2, ridge: 1.0}
+  knn: {k: 5, heading_tau: 1.0, heading_source: gyro}
+  pca: {heading_tau: 1.0, heading_source: gyro}
+  lda: {heading_tau: 1.0, heading_source: gyro}
+  polynomial: {degree: 2, ridge: 1.0, heading_tau: 1.0, heading_source: gyro}

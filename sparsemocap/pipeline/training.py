@@ -100,8 +100,10 @@ def train_methods_file(trials=("02_01",), *, seed: int = 1, config=None, cache: 
     log = log or (lambda msg: print(msg, file=sys.stderr, flush=True))
     config = Path(config) if config else find_resource("config", "train.yaml")
     text = config.read_text()
+    from sparsemocap.model.artifact import VERSION
+
     key = hashlib.sha256(json.dumps({"config": text, "trials": list(trials), "seed": seed,
-                                     "version": __version__}).encode()).hexdigest()[:16]
+                                     "version": __version__, "format": VERSION}).encode()).hexdigest()[:16]
     path = Path(cache or default_cache()) / f"methods-{key}.smc"
     if path.exists():
         log(f"reusing trained models {path}")
