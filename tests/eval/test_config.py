@@ -39,34 +39,22 @@ def test_unknown_key_in_a_motion_names_it_with_its_line(tmp_path):
         load_eval_config(p)
 
 
-def test_wrong_type_names_the_key(tmp_path):
-    p = _write(tmp_path, "seeds: {train: one}\n" + GOOD)
-    with pytest.raises(ConfigError, match=r"seeds\.train: expected int, got str"):
-        load_eval_config(p)
+# (text appended to / replacing the good config, expected error): each names the key and what was wrong
+BAD_EVAL_CONFIGS = [
+    ("seeds: {train: one}\n" + GOOD, r"seeds\.train: expected int, got str"),
+    (GOOD + "methods:\n  ours:\n    variants:\n      soft: {emision: soft}\n",
+     r"methods\.ours\.variants\.soft\.emision: unknown model parameter 'emision'"),
+    (GOOD + "methods:\n  knn: {kk: [1, 2]}\n", r"methods\.knn\.kk: unknown knn parameter 'kk'"),
+    (GOOD + "mixed: {motions: [walking, swimming]}\n", r"mixed\.motions\[1\]: unknown motion 'swimming'"),
+    ("motions:\n  - {name: walking, test: '02_02'}\n", r"motions\[0\]: key 'train' must list at least one trial"),
+    (GOOD + "heading_alignment: per-frame\n", r"heading_alignment: must be sequence, start or none, got 'per-frame'"),
+]
 
 
-def test_unknown_model_parameter_in_a_variant(tmp_path):
-    p = _write(tmp_path, GOOD + "methods:\n  ours:\n    variants:\n      soft: {emision: soft}\n")
-    with pytest.raises(ConfigError, match=r"methods\.ours\.variants\.soft\.emision: unknown model parameter 'emision'"):
-        load_eval_config(p)
-
-
-def test_unknown_baseline_parameter(tmp_path):
-    p = _write(tmp_path, GOOD + "methods:\n  knn: {kk: [1, 2]}\n")
-    with pytest.raises(ConfigError, match=r"methods\.knn\.kk: unknown knn parameter 'kk'"):
-        load_eval_config(p)
-
-
-def test_mixed_must_name_known_motions(tmp_path):
-    p = _write(tmp_path, GOOD + "mixed: {motions: [walking, swimming]}\n")
-    with pytest.raises(ConfigError, match=r"mixed\.motions\[1\]: unknown motion 'swimming'"):
-        load_eval_config(p)
-
-
-def test_missing_train_list(tmp_path):
-    p = _write(tmp_path, "motions:\n  - {name: walking, test: '02_02'}\n")
-    with pytest.raises(ConfigError, match=r"motions\[0\]: key 'train' must list at least one trial"):
-        load_eval_config(p)
+@pytest.mark.parametrize("text, error", BAD_EVAL_CONFIGS)
+def test_a_bad_eval_config_names_the_key(tmp_path, text, error):
+    with pytest.raises(ConfigError, match=error):
+        load_eval_config(_write(tmp_path, text))
 
 
 def test_train_config_bad_key_and_method(tmp_path):
@@ -87,9 +75,3 @@ def test_shipped_configs_load():
                                                    "basketball free throw"}
     from sparsemocap.eval.config import default_config_path
     assert load_train_config(default_config_path("train.yaml"))["trials"] == ["02_01"]
-
-
-def test_heading_alignment_choice_is_checked(tmp_path):
-    p = _write(tmp_path, GOOD + "heading_alignment: per-frame\n")
-    with pytest.raises(ConfigError, match=r"heading_alignment: must be sequence, start or none, got 'per-frame'"):
-        load_eval_config(p)
