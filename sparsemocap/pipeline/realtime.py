@@ -2,10 +2,11 @@
 
 Measured on the sim graph (bench/bench_pipeline.py, 60 s runs): a full (generation 2)
 garbage collection in a node that holds a loaded model (~100 000 tracked objects)
-takes 50–190 ms, several times the whole latency budget; and a node that wakes on a
-short timer through ``spin_once`` (millisecond poll timeouts, rounded down) busy-polls
-the last millisecond of every period (sim_imu's 2 ms timer: 45 % of a core). These
-helpers fix both in the nodes, without touching the graph runtime.
+takes 50–190 ms, several times the whole latency budget; and a poll timeout is whole
+milliseconds, so a source that must publish on a sub-millisecond schedule (sim_imu,
+every 2.5 ms at 4 × 100 Hz) cannot wait for its samples with ``spin_once`` alone.
+``settle_gc`` removes the first; ``sleep_until_ns`` serves the node with ``spin_once``
+until shortly before a deadline and sleeps the rest precisely.
 """
 
 from __future__ import annotations

@@ -64,6 +64,12 @@ class Observer:
     def __init__(self, model):
         self.model = model
         self.heading = model.heading_tracker()  # None unless the model tracks heading from the gyros
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the stream: the next window is the first (all its frames new), as in ``ReconstructionDecoder.reset``."""
+        if self.heading is not None:
+            self.heading.reset()
         self._started = False
 
     def observe(self, window: np.ndarray, gyro_history: np.ndarray) -> Observation:

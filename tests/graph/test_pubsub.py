@@ -290,3 +290,19 @@ def test_count_subscribers_and_publishers(make_node):
     a.create_publisher(String, "/w/chatter")
     assert a.count_subscribers("/w/chatter") == 1
     assert b.count_publishers("chatter") == 1  # relative name resolved in b's namespace
+
+
+def test_spin_once_never_polls_for_less_time_than_the_next_timer_needs(make_node, monkeypatch):
+    """A timer due in a fraction of a millisecond is waited for with poll(1), not poll(0) (a busy loop)."""
+    node = make_node("spinner")
+    fired = []
+    node.create_timer(0.0004, lambda: fired.append(time.monotonic()))
+    polls = []
+    serve = node._serve
+    monkeypatch.setattr(node, "_serve", lambda ms: (polls.append(ms), serve(ms)))
+    deadline = time.monotonic() + 5.0
+    while not fired and time.monotonic() < deadline:
+        node.spin_once()
+    assert fired
+    # every wait short of the timer's due time rounds up to a whole millisecond
+    assert polls and all(ms >= 1 for ms in polls[:-1]) and polls[0] >= 1
