@@ -11,6 +11,7 @@ import numpy as np
 
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
+_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
 _AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
 
 
@@ -33,7 +34,7 @@ def normalize(q: np.ndarray) -> np.ndarray:
 def conj(q: np.ndarray) -> np.ndarray:
     """Conjugate (the inverse of a unit quaternion)."""
     q = np.asarray(q, dtype=float)
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
+    return q * _CONJ
 
 
 inverse = conj
@@ -65,9 +66,11 @@ def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     tx = 2.0 * (y * vz - z * vy)
     ty = 2.0 * (z * vx - x * vz)
     tz = 2.0 * (x * vy - y * vx)
-    return np.stack([vx + w * tx + (y * tz - z * ty),
-                     vy + w * ty + (z * tx - x * tz),
-                     vz + w * tz + (x * ty - y * tx)], axis=-1)
+    out = np.empty(np.broadcast_shapes(q.shape[:-1], v.shape[:-1]) + (3,))
+    out[..., 0] = vx + w * tx + (y * tz - z * ty)
+    out[..., 1] = vy + w * ty + (z * tx - x * tz)
+    out[..., 2] = vz + w * tz + (x * ty - y * tx)
+    return out
 
 
 def from_axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -158,15 +161,21 @@ def to_euler(q: np.ndarray, order: str) -> np.ndarray:
 def to_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrices (..., 3, 3) of unit quaternions."""
     q = np.asarray(q, dtype=float)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
-        ],
-        axis=-2,
-    )
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    # written into one preallocated array (as mul): nested np.stack cost more on the live path's few-frame arrays
+    m = np.empty(q.shape[:-1] + (3, 3))
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz, wx, wy, wz = x * y, x * z, y * z, w * x, w * y, w * z
+    m[..., 0, 0] = 1 - 2 * (yy + zz)
+    m[..., 0, 1] = 2 * (xy - wz)
+    m[..., 0, 2] = 2 * (xz + wy)
+    m[..., 1, 0] = 2 * (xy + wz)
+    m[..., 1, 1] = 1 - 2 * (xx + zz)
+    m[..., 1, 2] = 2 * (yz - wx)
+    m[..., 2, 0] = 2 * (xz - wy)
+    m[..., 2, 1] = 2 * (yz + wx)
+    m[..., 2, 2] = 1 - 2 * (xx + yy)
+    return m
 
 
 def from_matrix(m: np.ndarray) -> np.ndarray:
@@ -195,8 +204,8 @@ def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     t = np.asarray(t, dtype=float)[..., None]
-    d = np.sum(a * b, axis=-1, keepdims=True)
-    b = np.where(d < 0, -b, b)
+    d = (a * b).sum(axis=-1, keepdims=True)
+    b = np.where(d < 0, -1.0, 1.0) * b
     d = np.abs(d)
     theta = np.arccos(np.clip(d, -1.0, 1.0))
     s = np.sin(theta)
@@ -204,31 +213,171 @@ def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     safe = np.where(near, 1.0, s)
     wa = np.where(near, 1.0 - t, np.sin((1.0 - t) * theta) / safe)
     wb = np.where(near, t, np.sin(t * theta) / safe)
-    return normalize(wa * a + wb * b)
+    q = wa * a + wb * b
+    # unit inputs give a unit-length blend up to rounding (never zero): no zero check needed, as in normalize
+    return q / np.sqrt((q * q).sum(axis=-1, keepdims=True))
 
 
 def weighted_mean(q: np.ndarray, weights: np.ndarray, axis: int = 0) -> np.ndarray:
     """Weighted average rotation of quaternions along ``axis`` (Markley et al. 2007).
 
     The maximiser of Σ w_i (q_i · q)², i.e. the principal eigenvector of
-    Σ w_i q_i q_iᵀ; insensitive to the sign of each q_i. For two rotations with
-    weights (1−t, t) it lies on the arc between them (close to slerp).
+    M = Σ w_i q_i q_iᵀ; insensitive to the sign of each q_i. For two rotations
+    with weights (1−t, t) it lies on the arc between them (close to slerp). The
+    sign is that of the heaviest input's hemisphere (the first of equal
+    weights), so results are continuous in time.
+
+    Parameters
+    ----------
+    q : ndarray of shape (..., n, ..., 4)
+        Quaternions (w, x, y, z), the n to average along ``axis``.
+    weights : ndarray of shape (n,) or of q's shape without the last axis
+        Non-negative, with a positive sum along ``axis``.
+    axis : int, default=0
+
+    Returns
+    -------
+    ndarray of q's shape without ``axis``
+        Unit quaternions.
+
+    Notes
+    -----
+    M = QᵀWQ (Q the n×4 inputs, W = diag(w)) shares its nonzero eigenpairs with
+    the n×n matrix K = W^½ Q Qᵀ W^½: if K u = λ u then M (QᵀW^½u) = λ (QᵀW^½u).
+    So for n ≤ 3 (the decoder's paths) the mean is Σ_i √w_i u_i q_i, normalised,
+    with u K's principal eigenvector in closed form, vectorised over all leading
+    dimensions: n = 2 by the angle ½·atan2(2K₀₁, K₀₀ − K₁₁) of the 2×2
+    symmetric eigenproblem; n = 3 by the trigonometric formula for the largest
+    eigenvalue of a symmetric 3×3 matrix, the eigenvector as the largest column
+    of adj(K − λI), and one more such step at the Rayleigh quotient of that
+    vector (inverse iteration) to remove the trigonometric λ's rounding. Larger
+    n use ``np.linalg.eigh`` of M (:func:`_weighted_mean_eigh`, the reference).
+    Both agree with it to rounding over the relative eigenvalue gap, about
+    1e-15·λ₁/(λ₁ − λ₂) (tests/motion/test_quat_mean.py); where λ₁ = λ₂ the mean
+    is not unique and either answer is one.
     """
-    q = np.moveaxis(np.asarray(q, dtype=float), axis, -2)  # (..., n, 4)
-    w = np.asarray(weights, dtype=float)
-    if w.ndim == 1:
+    q, w = _mean_operands(q, weights, axis, broadcast=False)
+    n = q.shape[-2]
+    if n > 3:
         w = np.broadcast_to(w, q.shape[:-1])
+        return _heaviest_hemisphere(_principal_eigh(q, w), q, w)
+    batch = q.shape[:-2]
+    # component-major (n, 4, B) and (n, B): every per-element quantity below is one contiguous row;
+    # shared weights stay (n, 1) and broadcast
+    x = np.ascontiguousarray(np.moveaxis(q, (-2, -1), (0, 1))).reshape(n, 4, -1)
+    if w.ndim == 1:
+        wt = w[:, None]
     else:
+        wt = np.ascontiguousarray(np.moveaxis(np.broadcast_to(w, q.shape[:-1]), -1, 0)).reshape(n, -1)
+    if n == 1:
+        mean = x[0]
+    elif n == 2:
+        mean = _principal_2(x, wt)
+    else:
+        mean = _principal_3(x, wt)
+    mean = mean / np.sqrt((mean * mean).sum(axis=0))
+    heaviest = np.argmax(wt, axis=0)
+    if heaviest.size and np.all(heaviest == heaviest[0]):  # shared weights: one slice, no gather
+        ref = x[heaviest[0]]
+    else:
+        ref = x[heaviest, :, np.arange(x.shape[2])].T
+    sign = np.sign((mean * ref).sum(axis=0))
+    mean = mean * np.where(sign == 0, 1.0, sign)
+    return np.ascontiguousarray(mean.T).reshape(batch + (4,))
+
+
+def _weighted_mean_eigh(q: np.ndarray, weights: np.ndarray, axis: int = 0) -> np.ndarray:
+    """:func:`weighted_mean` by the 4×4 eigendecomposition of M for every n (the reference; benchmarks and tests)."""
+    q, w = _mean_operands(q, weights, axis)
+    return _heaviest_hemisphere(_principal_eigh(q, w), q, w)
+
+
+def _mean_operands(q, weights, axis: int, broadcast: bool = True):
+    """``q`` as (..., n, 4) and the weights as (..., n) (``broadcast=False``: 1-D weights as given), validated."""
+    q = np.asarray(q, dtype=float)
+    shape = q.shape
+    axis = axis % q.ndim  # the same axis of the weights' array when they have q's leading shape
+    q = np.moveaxis(q, axis, -2)
+    w = np.asarray(weights, dtype=float)
+    if w.ndim != 1:
         w = np.moveaxis(w, axis, -1)
-    if np.any(w < 0) or np.any(np.sum(w, axis=-1) <= 0):
-        raise ValueError("blend weights must be non-negative with a positive sum")
-    m = np.einsum("...n,...ni,...nj->...ij", w, q, q)
-    _, vecs = np.linalg.eigh(m)
-    mean = vecs[..., :, -1]
-    # Keep the hemisphere of the heaviest input, so results are continuous in time.
+    if w.shape[-1] != q.shape[-2]:
+        raise ValueError(f"{q.shape[-2]} quaternions along axis {axis} but {w.shape[-1]} blend weights "
+                         f"(weights of shape {np.shape(weights)}, quaternions {shape})")
+    # checked before broadcasting: shared weights (the blender's) are checked once, not per joint and frame
+    if (w < 0).any() or (w.sum(axis=-1) <= 0).any():
+        raise ValueError("blend weights must be non-negative with a positive sum; got a smallest weight of "
+                         f"{w.min():g} and a smallest sum of {w.sum(axis=-1).min():g}")
+    if broadcast and w.ndim == 1:
+        w = np.broadcast_to(w, q.shape[:-1])
+    return q, w
+
+
+def _heaviest_hemisphere(mean: np.ndarray, q: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Flip ``mean`` (..., 4) into the hemisphere of the heaviest of ``q`` (..., n, 4) by ``w`` (..., n)."""
     ref = np.take_along_axis(q, np.argmax(w, axis=-1)[..., None, None], axis=-2)[..., 0, :]
     sign = np.sign(np.sum(mean * ref, axis=-1, keepdims=True))
     return mean * np.where(sign == 0, 1.0, sign)
+
+
+def _principal_eigh(q: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Unit principal eigenvector (..., 4) of Σ w_i q_i q_iᵀ by ``np.linalg.eigh`` (any n); unsigned."""
+    m = np.einsum("...n,...ni,...nj->...ij", w, q, q)
+    return np.linalg.eigh(m)[1][..., :, -1]
+
+
+def _principal_2(x: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Principal eigenvector (4, B), not normalised, of w₀q₀q₀ᵀ + w₁q₁q₁ᵀ; x (2, 4, B), w (2, B); unsigned."""
+    q0, q1 = x[0], x[1]
+    s0, s1 = np.sqrt(w[0]), np.sqrt(w[1])
+    k00 = w[0] * (q0 * q0).sum(axis=0)
+    k11 = w[1] * (q1 * q1).sum(axis=0)
+    k01 = s0 * s1 * (q0 * q1).sum(axis=0)
+    # [[a, b], [b, c]] has its larger eigenvalue's eigenvector at the angle φ = ½·atan2(2b, a − c)
+    phi = 0.5 * np.arctan2(2.0 * k01, k00 - k11)
+    return (s0 * np.cos(phi)) * q0 + (s1 * np.sin(phi)) * q1
+
+
+def _adjugate_column(k: tuple, lam: np.ndarray) -> tuple:
+    """Column (x, y, z) of adj(K − λI) with the largest diagonal entry; K symmetric as (k00, k11, k22, k01, k02, k12).
+
+    For λ an eigenvalue of multiplicity one, adj(K − λI) = c·x xᵀ with x the
+    eigenvector: every nonzero column is ∝ x, the largest the best conditioned.
+    """
+    k00, k11, k22, k01, k02, k12 = k
+    a00, a11, a22 = k00 - lam, k11 - lam, k22 - lam
+    # the adjugate of a symmetric matrix is symmetric: six cofactors
+    c00, c11, c22 = a11 * a22 - k12 * k12, a00 * a22 - k02 * k02, a00 * a11 - k01 * k01
+    c01, c02, c12 = k02 * k12 - k01 * a22, k01 * k12 - k02 * a11, k01 * k02 - a00 * k12
+    d0, d1, d2 = np.abs(c00), np.abs(c11), np.abs(c22)
+    pick0 = (d0 >= d1) & (d0 >= d2)
+    pick1 = d1 >= d2
+    return (np.where(pick0, c00, np.where(pick1, c01, c02)), np.where(pick0, c01, np.where(pick1, c11, c12)),
+            np.where(pick0, c02, np.where(pick1, c12, c22)))
+
+
+def _principal_3(x: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """Principal eigenvector (4, B), not normalised, of Σ_{i<3} w_i q_i q_iᵀ; x (3, 4, B), w (3, B); unsigned."""
+    s = np.sqrt(w / w.sum(axis=0))  # scaled to unit sum: K's cofactors stay far from underflow
+    g = np.einsum("iab,jab->ijb", x, x) * (s[:, None] * s[None, :])
+    k = k00, k11, k22, k01, k02, k12 = g[0, 0], g[1, 1], g[2, 2], g[0, 1], g[0, 2], g[1, 2]
+    # largest eigenvalue of a symmetric 3×3: λ = m + 2p·cos(acos(det(B)/2)/3), B = (K − mI)/p
+    m = (k00 + k11 + k22) / 3.0
+    b00, b11, b22 = k00 - m, k11 - m, k22 - m
+    p = np.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (k01 * k01 + k02 * k02 + k12 * k12)) / 6.0)
+    safe = np.where(p > 0, p, 1.0)  # p = 0: K = mI, every vector is an eigenvector
+    det = b00 * (b11 * b22 - k12 * k12) - k01 * (k01 * b22 - k12 * k02) + k02 * (k01 * k12 - b11 * k02)
+    r = np.clip(det / (2.0 * safe**3), -1.0, 1.0)
+    lam = m + 2.0 * p * np.cos(np.arccos(r) / 3.0)
+    u0, u1, u2 = _adjugate_column(k, lam)
+    # one inverse-iteration step at the Rayleigh quotient removes the rounding of the trigonometric λ
+    un = u0 * u0 + u1 * u1 + u2 * u2
+    lam = (k00 * u0 * u0 + k11 * u1 * u1 + k22 * u2 * u2
+           + 2.0 * (k01 * u0 * u1 + k02 * u0 * u2 + k12 * u1 * u2)) / np.where(un > 0, un, 1.0)
+    u0, u1, u2 = _adjugate_column(k, lam)
+    # a zero column means λ₁ is repeated (K = mI or a tied top pair): then any eigenvector is one
+    u0 = np.where(u0 * u0 + u1 * u1 + u2 * u2 > 0, u0, 1.0)
+    return (s[0] * u0) * x[0] + (s[1] * u1) * x[1] + (s[2] * u2) * x[2]
 
 
 def yaw(q: np.ndarray) -> np.ndarray:
