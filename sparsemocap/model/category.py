@@ -4,7 +4,12 @@
   (eq. 24, Table 5.1), and holding the pose when every sensor goes still;
 - :class:`FeatureCategoryVote`: category by a k-nearest-neighbour vote of the
   recent windows' sensor features among the training clips (not the thesis: an
-  alternative detector for the §3.9 category bonus).
+  alternative detector for the §3.9 category bonus);
+- :class:`CategoryFilter`: a causal forward filter (an HMM whose state is the
+  category) over those features, with a switch probability set from a stated
+  mean dwell time, so the category decision has temporal context and a stated
+  stickiness, and follows a real switch within :func:`switch_delay` observations
+  (not the thesis).
 """
 
 from __future__ import annotations
@@ -14,7 +19,8 @@ import numpy as np
 from ..motion import quat
 from ._base import BaseEstimator, Integral, Interval, Real, check_is_fitted
 
-__all__ = ["limb_variation", "limb_variation_shares", "CategoryDetector", "FeatureCategoryVote", "knn_category_votes"]
+__all__ = ["limb_variation", "limb_variation_shares", "CategoryDetector", "FeatureCategoryVote", "knn_category_votes",
+           "nearest_category_distances", "switch_probability", "category_filter_step", "switch_delay", "CategoryFilter"]
 
 
 def limb_variation(signal: np.ndarray, fps: float = 60.0) -> np.ndarray:
@@ -201,3 +207,196 @@ class FeatureCategoryVote(BaseEstimator):
     def predict(self, recent) -> int:
         """Category index with the most votes among the recent observations (t, r)."""
         return int(np.argmax(self.votes(recent)))
+
+
+def nearest_category_distances(queries: np.ndarray, features: np.ndarray, categories: np.ndarray,
+                               n_categories: int) -> np.ndarray:
+    """Per query and category, the squared Euclidean distance to the nearest training row of that category.
+
+    Parameters
+    ----------
+    queries : ndarray of shape (q, r)
+    features : ndarray of shape (n, r)
+    categories : ndarray of int, shape (n,)
+    n_categories : int
+
+    Returns
+    -------
+    ndarray of shape (q, n_categories)
+        inf for a category without rows.
+    """
+    Q = np.asarray(queries, float).reshape(-1, np.shape(features)[1])
+    X = np.asarray(features, float)
+    d2 = np.maximum((Q**2).sum(1)[:, None] + (X**2).sum(1)[None] - 2.0 * Q @ X.T, 0.0)
+    cat = np.asarray(categories)
+    out = np.full((len(Q), n_categories), np.inf)
+    for c in np.unique(cat):
+        out[:, c] = d2[:, cat == c].min(axis=1)
+    return out
+
+
+def switch_probability(dwell_s: float, hop: int, fps: float) -> float:
+    """Per-observation probability of leaving the current category, from its mean dwell time.
+
+    A category held for a geometric number of observations with mean
+    ``dwell_s`` seconds, one observation every ``hop / fps`` seconds, leaves it
+    with probability ε = hop / (fps · dwell_s) per observation.
+
+    Raises
+    ------
+    ValueError
+        If the dwell is not longer than one observation (ε would be ≥ 1).
+    """
+    eps = hop / (fps * dwell_s)
+    if not 0 < eps < 1:
+        raise ValueError(f"a mean dwell of {dwell_s} s must be longer than one observation ({hop / fps:.4g} s)")
+    return float(eps)
+
+
+def category_filter_step(log_belief: np.ndarray | None, log_evidence: np.ndarray, switch: float) -> np.ndarray:
+    """One forward-filter step over the categories, log space: predict with the switch, then weigh the evidence.
+
+    p'(c) = (1 − ε) p(c) + ε / (C − 1) · (1 − p(c)) (leave with probability ε, to
+    any other category alike), then p(c | o_1..t) ∝ p'(c) · exp(ℓ_t(c)).
+
+    Parameters
+    ----------
+    log_belief : ndarray of shape (C,) or None
+        log p(c | o_1..t−1), normalised; None at the stream start (uniform prior, no prediction).
+    log_evidence : ndarray of shape (C,)
+        ℓ_t(c), log-likelihood of the observation per category, up to a constant; −inf rules a category out.
+    switch : float
+        ε, in [0, 1).
+
+    Returns
+    -------
+    ndarray of shape (C,)
+        log p(c | o_1..t), normalised (log-sum-exp 0).
+    """
+    ev = np.asarray(log_evidence, float)
+    C = len(ev)
+    if log_belief is None:
+        prior = np.full(C, -np.log(C))
+    else:
+        p = np.exp(np.asarray(log_belief, float))
+        with np.errstate(divide="ignore"):
+            prior = np.log((1.0 - switch) * p + (switch / (C - 1) if C > 1 else 0.0) * (1.0 - p))
+    post = prior + ev
+    if not np.any(np.isfinite(post)):  # evidence ruling out every category carries no information
+        post = prior
+    top = np.max(post)
+    return post - (top + np.log(np.sum(np.exp(post - top))))
+
+
+def switch_delay(switch: float, margin: float, n_categories: int, confidence: float = 0.5,
+                 max_steps: int = 100_000) -> int | None:
+    """Observations after which the filter holds a new category with ``confidence``, whatever came before.
+
+    Let q be the filtered probability of the new category. Prediction maps it to
+    a·q + b with a = 1 − εC/(C − 1), b = ε/(C − 1), so q' ≥ b however long
+    another category was held. If every observation from the switch on favours
+    the new category over each other one by at least ``margin`` (λ, log units of
+    the evidence), the update gives at least g(q') = q' / (q' + (1 − q') e^(−λ))
+    (equality when all others are λ below it). Both maps increase with q, so
+    q_n ≥ f^n(0) with f(q) = g(a·q + b): the delay is the first n with
+    f^n(0) ≥ ``confidence``, tight when the old category was held with
+    overwhelming evidence. A new category above probability 0.5 is also the
+    most probable one.
+
+    Parameters
+    ----------
+    switch : float
+        ε, in (0, 1 − 1/C].
+    margin : float
+        λ > 0.
+    n_categories : int
+        C ≥ 2.
+    confidence : float, default=0.5
+        p in (0, 1).
+    max_steps : int, default=100000
+
+    Returns
+    -------
+    int or None
+        n ≥ 1; None if the filter's fixed point under that evidence stays below
+        ``confidence`` (the evidence is too weak for that dwell, it never gets so sure).
+    """
+    C = n_categories
+    if not (0 < switch <= 1 - 1 / max(C, 2) and margin > 0 and C >= 2 and 0 < confidence < 1):
+        raise ValueError(f"switch_delay needs 0 < switch <= 1 - 1/C, margin > 0, n_categories >= 2, "
+                         f"0 < confidence < 1; got {switch}, {margin}, {n_categories}, {confidence}")
+    a, b = 1.0 - switch * C / (C - 1), switch / (C - 1)
+    r = np.exp(-margin)
+    q = 0.0
+    for n in range(1, max_steps + 1):
+        x = a * q + b
+        nxt = x / (x + (1.0 - x) * r)
+        if nxt >= confidence:
+            return n
+        if nxt <= q + 1e-15:  # reached the fixed point below the confidence
+            return None
+        q = nxt
+    return None
+
+
+class CategoryFilter:
+    """Causal forward filter over the motion categories of the recent sensor windows (not the thesis).
+
+    State: the category the user is performing. Transition: leave it with
+    probability ε per observation (:func:`switch_probability` of a stated mean
+    dwell: a user does one activity for seconds, an observation is 83 ms), to
+    any other category alike. Evidence of one observation x (its weighted PCA
+    features): ℓ(c) = −min_{i in c} ‖x − x_i‖² / (2σ²), a Gaussian kernel at
+    the nearest training clip of category c. σ is wider than the clip
+    emission's (a few nearest-neighbour spacings, not a fraction of one):
+    consecutive windows overlap (hop < D) and their errors come in runs, so one
+    window must count as much less than an independent look, and only a window
+    several spacings nearer one category than another counts strongly.
+    Filtered online (:func:`category_filter_step`), no future. After a switch
+    the filter holds the new category within :func:`switch_delay` observations.
+
+    The decision is the most probable category when its posterior reaches
+    ``confidence``, else None (uncertain: the lattice is left unrestricted).
+
+    Parameters
+    ----------
+    vote : FeatureCategoryVote
+        Fitted: its ``features_`` and ``categories_`` are the training clips.
+    sigma : float
+        σ, feature units.
+    switch : float
+        ε per observation, in (0, 1).
+    confidence : float
+        In (0, 1].
+
+    Attributes
+    ----------
+    log_belief : ndarray of shape (C,) or None
+        log p(c | observations so far); None before the first.
+    """
+
+    def __init__(self, vote: FeatureCategoryVote, sigma: float, switch: float, confidence: float):
+        check_is_fitted(vote)
+        if not (sigma > 0 and 0 < switch < 1 and 0 < confidence <= 1):
+            raise ValueError(f"CategoryFilter needs sigma > 0, 0 < switch < 1, 0 < confidence <= 1; "
+                             f"got sigma={sigma}, switch={switch}, confidence={confidence}")
+        self.vote = vote
+        self.sigma = float(sigma)
+        self.switch = float(switch)
+        self.confidence = float(confidence)
+        self.reset()
+
+    def reset(self) -> None:
+        self.log_belief = None
+
+    def evidence(self, x: np.ndarray) -> np.ndarray:
+        """ℓ(c) of one observation's features (r,), shape (C,)."""
+        v = self.vote
+        d2 = nearest_category_distances(x, v.features_, v.categories_, v.n_categories_)[0]
+        return -d2 / (2.0 * self.sigma**2)
+
+    def update(self, x: np.ndarray) -> int | None:
+        """Filter one observation's features (r,); the decided category index, or None when uncertain."""
+        self.log_belief = category_filter_step(self.log_belief, self.evidence(x), self.switch)
+        c = int(np.argmax(self.log_belief))
+        return c if self.log_belief[c] >= np.log(self.confidence) - 1e-12 else None

@@ -15,8 +15,8 @@ from collections import deque
 import numpy as np
 
 from ._base import BaseEstimator, Integral, Interval, Real, StrOptions, check_is_fitted
-from .blend import Blender
-from .category import CategoryDetector, FeatureCategoryVote, limb_variation
+from .blend import AlignedBlender, Blender, PlaybackClock, TakeFrames, phase_offsets
+from .category import CategoryDetector, CategoryFilter, FeatureCategoryVote, limb_variation, switch_probability
 from .clips import Clips, Take, make_clips, sensor_windows
 from .cluster import ClipKMeans, ClusterLDA
 from .decode import DecodedPaths, WindowedViterbi
@@ -99,24 +99,32 @@ class FeatureViterbi(WindowedViterbi):
     many have arrived, which the emission leaves out) before the lattice step,
     and, given a :class:`FeatureCategoryVote`, the category that gets the bonus
     is that vote over the recent observations instead of the caller's (eq. 24)
-    category. Being the model's own Viterbi, the offline decoder and the live
-    graph's ``hmm_decoder`` both do this.
+    category. Given a :class:`CategoryFilter` instead, the bonus goes to the
+    filtered category when the filter is confident and to none while it is
+    uncertain (``category_filter.update`` returns None). Being the model's own
+    Viterbi, the offline decoder and the live graph's ``hmm_decoder`` both do this.
     """
 
-    def __init__(self, *args, history: int = 0, category_vote: FeatureCategoryVote | None = None, **kwargs):
+    def __init__(self, *args, history: int = 0, category_vote: FeatureCategoryVote | None = None,
+                 category_filter: CategoryFilter | None = None, **kwargs):
         self.history = int(history)
         self.category_vote = category_vote
+        self.category_filter = category_filter
         self._recent: deque = deque(maxlen=max(self.history + 1, category_vote.memory if category_vote else 1))
         super().__init__(*args, **kwargs)
 
     def reset(self) -> None:
         super().reset()
         self._recent.clear()
+        if self.category_filter is not None:
+            self.category_filter.reset()
 
     def push(self, observation, category=None) -> DecodedPaths:
         x = np.asarray(observation, float).reshape(-1)
         self._recent.append(x)
-        if self.category_vote is not None:
+        if self.category_filter is not None:
+            category = self.category_filter.update(x)
+        elif self.category_vote is not None:
             category = self.category_vote.predict(np.asarray(self._recent))
         if self.history:
             recent = list(self._recent)[::-1][: self.history + 1]
@@ -157,6 +165,19 @@ class ReconstructionModel(BaseEstimator):
         Sites whose gyros sense the heading (``heading_source="gyro"``); the
         sites are the default four (left/right wrist, left/right ankle) in
         that order.
+    playback : {"clip", "aligned"}, default="clip"
+        Timing of the played frames. ``"clip"`` (the thesis): each observation
+        plays the last ``hop`` frames of the kept paths' clips at the clips'
+        own speed, so the phase is quantised to the hop and a tempo other than
+        the exemplar's is followed only by repeating or skipping clips.
+        ``"aligned"``: tempo-adaptive playback — each kept path's clip is
+        aligned to the observed window to a fraction of a frame (the nearest
+        of the training windows starting up to ``hop`` frames before or after
+        the clip in the weighted PCA feature space, :func:`~sparsemocap.model.blend.phase_offsets`),
+        and the frames since the previous observation are played along the
+        training take at the rate the best path's alignment implies
+        (:class:`~sparsemocap.model.blend.PlaybackClock`, rates 0.5–2×).
+        Changes only which training frames are played; decoding is the same.
     start, emission, clip_scale, feature_scale, feature_history, category_switch :
         :class:`ClipHMM` (``emission="feature"``: scored in the weighted PCA
         feature space, with ``feature_history`` previous windows stacked into
@@ -167,13 +188,27 @@ class ReconstructionModel(BaseEstimator):
         :class:`CategoryDetector`; 0 disables holding the pose.
     category_frames : int, default=30
         Recent frames whose gyro decides the category and stops.
-    category_source : {"variation", "features"}, default="variation"
+    category_source : {"variation", "features", "filter"}, default="variation"
         What decides the category that gets ``category_bonus``: the per-limb
-        variation shares (eq. 24, the thesis) or a k-nearest-neighbour vote of
-        the recent windows' features (:class:`FeatureCategoryVote`; needs
-        ``emission="feature"``).
+        variation shares (eq. 24, the thesis), a k-nearest-neighbour vote of
+        the recent windows' features (:class:`FeatureCategoryVote`) or a
+        forward filter over the categories (:class:`CategoryFilter`: sticky by
+        a stated dwell time, no bonus while it is uncertain); both need
+        ``emission="feature"``.
     category_neighbors, category_memory : int, default=5, 6
         :class:`FeatureCategoryVote` (k, observations voting).
+    category_dwell : float, default=2.0
+        s, ``category_source="filter"``: mean time a user keeps one activity;
+        the filter leaves a category with probability hop / (fps · dwell) per
+        observation (:func:`~sparsemocap.model.category.switch_probability`).
+    category_scale : float, default=2.0
+        ``category_source="filter"``: width σ of the filter's per-category
+        evidence (a Gaussian kernel at the category's nearest clip) in units of
+        the median distance between a state's features and its nearest other
+        state's (the unit of ``feature_scale``).
+    category_confidence : float, default=0.5
+        ``category_source="filter"``: posterior the filtered category needs to
+        get the bonus; below it no category gets one.
 
     Attributes
     ----------
@@ -208,12 +243,16 @@ class ReconstructionModel(BaseEstimator):
         "heading_tau": [Interval(Real, 0, None, closed="neither"), None],
         "heading_source": [StrOptions({"start", "gyro"})],
         "heading_sites": [StrOptions({"ankles", "wrists", "all"})],
+        "playback": [StrOptions({"clip", "aligned"})],
         "start": [StrOptions({"first", "uniform"})],
         "emission": [StrOptions({"hard", "soft", "clip", "feature"})],
         "clip_scale": [Interval(Real, 0, None, closed="neither")],
         "feature_scale": [Interval(Real, 0, None, closed="neither")],
         "feature_history": [Interval(Integral, 0, None, closed="left")],
-        "category_source": [StrOptions({"variation", "features"})],
+        "category_source": [StrOptions({"variation", "features", "filter"})],
+        "category_dwell": [Interval(Real, 0, None, closed="neither")],
+        "category_scale": [Interval(Real, 0, None, closed="neither")],
+        "category_confidence": [Interval(Real, 0, 1, closed="right")],
         "category_switch": [Interval(Real, 0, None, closed="left")],
         "category_neighbors": [Interval(Integral, 1, None, closed="left")],
         "category_memory": [Interval(Integral, 1, None, closed="left")],
@@ -235,7 +274,8 @@ class ReconstructionModel(BaseEstimator):
                  prior="carry", max_candidates=None, category_bonus=0.0, stop_ratio=0.15, category_frames=30, random_state=0,
                  heading_tau=None, feature_scale=1.0, feature_history=0, category_source="variation",
                  category_neighbors=5, category_memory=6, category_switch=0.0, heading_source="start",
-                 heading_sites="ankles"):
+                 heading_sites="ankles", category_dwell=2.0, category_scale=2.0, category_confidence=0.5,
+                 playback="clip"):
         self.length = length
         self.hop = hop
         self.variance = variance
@@ -269,6 +309,10 @@ class ReconstructionModel(BaseEstimator):
         self.category_switch = category_switch
         self.heading_source = heading_source
         self.heading_sites = heading_sites
+        self.playback = playback
+        self.category_dwell = category_dwell
+        self.category_scale = category_scale
+        self.category_confidence = category_confidence
 
     @classmethod
     def from_config(cls, config: dict, where: str = "config") -> "ReconstructionModel":
@@ -289,9 +333,11 @@ class ReconstructionModel(BaseEstimator):
         if self.hop_ >= self.length:
             raise ValueError(f"hop={self.hop_} must be smaller than length={self.length}")
         clips = make_clips(takes, self.length, self.hop_)
-        if self.category_source == "features" and self.emission != "feature":
-            raise ValueError(f"category_source='features' votes on feature observations: it needs emission='feature', "
-                             f"got emission={self.emission!r}")
+        if self.category_source in ("features", "filter") and self.emission != "feature":
+            raise ValueError(f"category_source={self.category_source!r} works on feature observations: it needs "
+                             f"emission='feature', got emission={self.emission!r}")
+        if self.category_source == "filter":
+            switch_probability(self.category_dwell, self.hop_, clips.fps)  # refuses a dwell of one hop or less
         if self.heading_source == "gyro":
             try:
                 site_weights(clips.sensors.shape[2], self.heading_sites)
@@ -321,6 +367,9 @@ class ReconstructionModel(BaseEstimator):
         if self.category_source == "features":
             self.category_vote_ = FeatureCategoryVote(self.category_neighbors, self.category_memory).fit(
                 feats, clips.category, len(clips.categories))
+        elif self.category_source == "filter":  # it decides among what the lattice can play: the graph's states
+            self.category_vote_ = FeatureCategoryVote(self.category_neighbors, self.category_memory).fit(
+                feats[graph.nodes_], clips.category[graph.nodes_], len(clips.categories))
         self.clips_ = clips
         self.pca_, self.kmeans_, self.lda_, self.graph_, self.hmm_, self.categories_ = pca, km, lda, graph, hmm, cats
         self.features_ = feats
@@ -371,8 +420,13 @@ class ReconstructionModel(BaseEstimator):
         check_is_fitted(self)
         nodes = self.graph_.nodes_
         tau = None if self.heading_tau is None else self.heading_tau * self.clips_.fps
-        return Blender(self.clips_.rotations[nodes], self.clips_.root_translation[nodes], self.hop_,
-                       self.transition_frames, tau)
+        c = self.clips_
+        if getattr(self, "playback", "clip") == "aligned":
+            return AlignedBlender(c.rotations[nodes], c.root_translation[nodes], self.hop_, self.transition_frames, tau,
+                                  take=c.take[nodes], start=c.start[nodes],
+                                  take_rotations=TakeFrames(c.rotations, c.take, c.start),
+                                  take_root=TakeFrames(c.root_translation, c.take, c.start))
+        return Blender(c.rotations[nodes], c.root_translation[nodes], self.hop_, self.transition_frames, tau)
 
     def heading_tracker(self) -> YawRateTracker | None:
         """A fresh gyro :class:`YawRateTracker` when ``heading_source="gyro"`` (with ``heading_tau``), else None."""
@@ -388,8 +442,15 @@ class ReconstructionModel(BaseEstimator):
         args = (self.hmm_, self.window, self.n_paths, self.p_threshold, self.category_bonus,
                 self.state_category_, self.candidate_clusters, self.prior, self.max_candidates)
         vote = getattr(self, "category_vote_", None)
-        if self.emission == "feature" and (self.feature_history > 0 or vote is not None):
-            return FeatureViterbi(*args, history=self.feature_history, category_vote=vote)
+        filt = None
+        if getattr(self, "category_source", "variation") == "filter":
+            # σ_ = feature_scale × the median nearest-neighbour distance between state templates
+            sigma = self.category_scale * self.hmm_.sigma_ / self.hmm_.feature_scale
+            filt = CategoryFilter(vote, sigma, switch_probability(self.category_dwell, self.hop_, self.clips_.fps),
+                                  self.category_confidence)
+            vote = None
+        if self.emission == "feature" and (self.feature_history > 0 or vote is not None or filt is not None):
+            return FeatureViterbi(*args, history=self.feature_history, category_vote=vote, category_filter=filt)
         return WindowedViterbi(*args)
 
     def decoder(self) -> "ReconstructionDecoder":
@@ -422,6 +483,12 @@ class ReconstructionDecoder:
         self.viterbi = model.viterbi()
         self.blender = model.blender()
         self.heading = model.heading_tracker()
+        # playback="aligned": the playhead and the training takes' sensor frames the clips are aligned in
+        self.clock, self._take_sensors = None, None
+        if getattr(model, "playback", "clip") == "aligned":
+            c = model.clips_
+            self.clock = PlaybackClock(model.length, model.hop_)
+            self._take_sensors = TakeFrames(c.sensors, c.take, c.start)
         self.reset()
 
     def reset(self) -> None:
@@ -429,6 +496,8 @@ class ReconstructionDecoder:
         self.blender.reset()
         if self.heading is not None:
             self.heading.reset()
+        if self.clock is not None:
+            self.clock.reset()
         # the last category_frames gyro frames (rad/s), oldest first, in a preallocated buffer
         sites = self.model.pca_.window_shape_[1]
         self._gyro = np.empty((self.model.category_frames, sites, 3))
@@ -462,9 +531,24 @@ class ReconstructionDecoder:
         self.stopped = bool(m.stop_ratio > 0 and self._started and m.categories_.stopped_at(var))
         self._started = True
         if self.stopped:
+            if self.clock is not None:
+                self.clock.reset()  # the performer stopped: resume at rate 1 wherever the paths are then
             return self.blender.hold()
         p = self.last_paths
+        if self.clock is not None:
+            return self._play_aligned(window, p, prefix, sensed)
         return self.blender.step(p.states, p.weights, prefix=prefix, sensed_dheading=sensed)
+
+    def _play_aligned(self, window, p: DecodedPaths, prefix: bool, sensed):
+        """``playback="aligned"``: every kept path at the best path's rate, ending where its own clip aligns."""
+        m, b = self.model, self.blender
+        states = p.states
+        take, start = b.take[states], b.start[states]
+        ends = phase_offsets(m.pca_.transform, self._take_sensors, window, take, start, m.hop_)
+        n = m.length if (prefix and not b.started) else m.hop_ + 1
+        x = self.clock.advance(int(take[0]), int(start[0]), ends[0], n)  # row 0 is the best path
+        frames = (x - x[-1])[None] + (m.length - 1 + ends)[:, None]
+        return b.step_at(states, p.weights, frames, prefix=prefix, sensed_dheading=sensed)
 
     def _recent_gyro(self, new: np.ndarray) -> np.ndarray:
         """Append gyro frames (k, W, 3) to the buffer; the last ``category_frames`` frames, oldest first."""
