@@ -32,6 +32,13 @@ last, decaying to identity — the action graph's generated transition
 (:func:`sparsemocap.model.graph.transition`), applied to the blended result so
 it also covers changes of the kept path set. When the clips do continue the
 output (natural successors) the offset is the identity and playback is exact.
+
+Timing
+------
+:class:`Blender` plays clips at their own speed (the thesis). :class:`AlignedBlender`
+with :class:`PlaybackClock` and :func:`phase_offsets` plays them at fractional frames
+along their training takes at the rate the observations imply (tempo-adaptive
+playback, ``ReconstructionModel(playback="aligned")``; see the section at the end).
 """
 
 from __future__ import annotations
@@ -41,7 +48,8 @@ import numpy as np
 from ..motion import quat
 from .graph import transition_offset_weights
 
-__all__ = ["Blender", "root_motion"]
+__all__ = ["Blender", "root_motion", "AlignedBlender", "PlaybackClock", "TakeFrames", "phase_offsets",
+           "fractional_nearest", "path_frames"]
 
 _Y = np.array([0.0, 1.0, 0.0])
 _XZ = np.array([1.0, 0.0, 1.0])  # root displacement is horizontal; height is set absolutely
@@ -289,3 +297,340 @@ class Blender:
             raise RuntimeError("hold() before any step(): there is no pose to hold")
         k = self.hop if n_frames is None else n_frames
         return np.repeat(self._last_rot[None], k, 0), np.repeat(self._last_root[None], k, 0)
+
+
+# --- Playback timing: tempo-adaptive playback (ReconstructionModel(playback="aligned")) -------------------------
+#
+# The thesis plays each decoded clip's last ``hop`` frames at the clip's own speed, so the played phase is
+# quantised to the hop (±hop/2 frames) and a performer slower or faster than the exemplar is followed only by
+# repeating or skipping whole clips. "aligned" playback instead keeps a playhead along the best path's training
+# take: each observation measures where in the take the window ends (the nearest of the windows starting up to
+# ``hop`` frames before or after the decoded clip's start, in the same feature space, refined to a fraction of a
+# frame between neighbouring windows) and plays the frames since the previous measurement at the rate they imply. Every kept
+# path plays at that rate, ending at its own measured position, so paths that are neighbours in one take play the
+# same frames instead of being blended out of phase.
+
+
+class TakeFrames:
+    """Per-frame values of every training take, rebuilt from its overlapping clips; fractional-frame lookup.
+
+    Clip c covers frames ``start[c] … start[c]+D−1`` of take ``take[c]``; the union of a
+    take's clips is its frames ``0 … max(start)+D−1`` (frames after the last clip's end
+    are not stored in a model and do not exist here).
+
+    Parameters
+    ----------
+    values : ndarray of shape (n, D, ...)
+        Per clip and frame (rotations, root translation, sensors, ...).
+    take : ndarray of shape (n,)
+        Take index of each clip.
+    start : ndarray of shape (n,)
+        First frame of each clip in its take.
+
+    Attributes
+    ----------
+    frames : ndarray of shape (N, ...)
+        Every take's frames, one take after the other.
+    base : ndarray of shape (n_takes,)
+        Row of each take's frame 0 in ``frames``.
+    length : ndarray of shape (n_takes,)
+        Frames of each take (0 for a take index without clips).
+    clip_length : int
+        D, frames per clip.
+    """
+
+    def __init__(self, values: np.ndarray, take: np.ndarray, start: np.ndarray):
+        values = np.asarray(values)
+        take = np.asarray(take, dtype=np.int64)
+        start = np.asarray(start, dtype=np.int64)
+        D = self.clip_length = values.shape[1]
+        self.length = np.zeros(int(take.max()) + 1 if len(take) else 0, dtype=np.int64)
+        np.maximum.at(self.length, take, start + D)
+        self.base = np.concatenate([[0], np.cumsum(self.length)[:-1]]).astype(np.int64)
+        self.frames = np.zeros((int(self.length.sum()),) + values.shape[2:], values.dtype)
+        # overlapping clips hold the same take frames, so the write order does not matter
+        rows = self.base[take][:, None] + start[:, None] + np.arange(D)
+        self.frames[rows.reshape(-1)] = values.reshape((-1,) + values.shape[2:])
+
+    def index(self, take, x):
+        """Neighbouring rows and weights of fractional frames ``x`` of takes ``take``.
+
+        Parameters
+        ----------
+        take : ndarray of shape (p,)
+        x : ndarray of shape (p, f)
+            Frame positions in the take (clamped to its first and last frame).
+
+        Returns
+        -------
+        i0, i1 : ndarray of int of shape (p, f)
+            Rows of ``frames`` before and after each position.
+        w : ndarray of shape (p, f)
+            Weight of ``i1`` (0 on a whole frame).
+        """
+        take = np.asarray(take, dtype=np.int64)[:, None]
+        L = self.length[take]
+        x = np.clip(np.asarray(x, float), 0.0, L - 1)
+        i0 = np.minimum(np.floor(x).astype(np.int64), np.maximum(L - 2, 0))
+        w = np.clip(x - i0, 0.0, 1.0)
+        b = self.base[take]
+        return b + i0, b + np.minimum(i0 + 1, L - 1), w
+
+    def windows(self, take: int, starts: np.ndarray, length: int) -> tuple[np.ndarray, np.ndarray]:
+        """The ``length``-frame windows of take ``take`` starting at ``starts`` that lie inside it.
+
+        Returns
+        -------
+        windows : ndarray of shape (k, length, ...)
+        inside : ndarray of bool of shape (len(starts),)
+            Which starts gave a window (``k`` of them).
+        """
+        starts = np.asarray(starts, dtype=np.int64)
+        inside = (starts >= 0) & (starts + length <= self.length[take])
+        rows = self.base[take] + starts[inside][:, None] + np.arange(length)
+        return self.frames[rows], inside
+
+
+def fractional_nearest(candidates: np.ndarray, x: np.ndarray) -> float:
+    """Fractional index of the point nearest ``x`` (r,) on the polyline through ``candidates`` (k, r).
+
+    The best row j is refined on the two segments beside it: the point of
+    (1 − u)·c_j + u·c_{j±1}, u ∈ [0, 1], nearest ``x``. With candidates the
+    features of windows starting one frame apart this is the nearest window at a
+    fractional start (features are linear in the window, so the feature of a
+    linearly interpolated window is the interpolated feature); an exact match
+    stays a whole index. Rows with NaN are ignored.
+    """
+    c = np.asarray(candidates, float)
+    x = np.asarray(x, float)
+    d2 = ((c - x) ** 2).sum(axis=1)
+    j = int(np.nanargmin(d2))
+    best, pos = d2[j], float(j)
+    for n in (j - 1, j + 1):
+        if not 0 <= n < len(c) or not np.isfinite(d2[n]):
+            continue
+        seg = c[n] - c[j]
+        ss = float(seg @ seg)
+        if ss <= 0:
+            continue
+        u = float(np.clip((x - c[j]) @ seg / ss, 0.0, 1.0))
+        r = float(((c[j] + u * seg - x) ** 2).sum())
+        if r < best:
+            best, pos = r, j + u * (n - j)
+    return pos
+
+
+def phase_offsets(transform, sensors: TakeFrames, window: np.ndarray | None, take: np.ndarray, start: np.ndarray,
+                  search: int, observed: np.ndarray | None = None) -> np.ndarray:
+    """Where in its take each clip's window best matches ``window``, frames relative to the clip's start.
+
+    For clip p (take ``take[p]``, first frame ``start[p]``) the training windows
+    starting at ``start[p] + δ``, δ = −search … search, are compared with the
+    observed window in the feature space of ``transform``; the result is the
+    :func:`fractional_nearest` δ (0 where fewer than two such windows exist).
+
+    Parameters
+    ----------
+    transform : callable
+        Sensor windows (k, D, W, 6) to features (k, r) (e.g. ``SensorPCA.transform``),
+        affine in the window.
+    sensors : TakeFrames
+        The training takes' sensor frames (accel m/s², gyro rad/s).
+    window : ndarray of shape (D, W, 6) or None
+        The observed window (None when ``observed`` is given).
+    take, start : ndarray of shape (p,)
+    search : int
+    observed : ndarray of shape (r,), optional
+        The observed window's features, ``transform(window[None])[0]``, when the caller
+        has them instead of the window (the live graph's hmm_decoder receives the
+        observation's features, not its sensor window).
+
+    Returns
+    -------
+    ndarray of shape (p,), frames
+    """
+    if observed is None:
+        window = np.asarray(window, float)
+        # the observation on its own, not in the candidates' batch: a matrix product's rounding depends on
+        # the batch, and the live decoder must get these exact features from the observation message
+        obs = np.asarray(transform(window[None]), float)[0]
+    else:
+        obs = np.asarray(observed, float)
+    D = len(window) if observed is None else sensors.clip_length
+    deltas = np.arange(-search, search + 1)
+    found = [sensors.windows(int(t), s + deltas, D) for t, s in zip(np.asarray(take), np.asarray(start))]
+    # one transform for every path's windows (the decoder's hot path)
+    wins = [w for w, _ in found if len(w)]
+    feats = transform(np.concatenate(wins)) if wins else np.zeros((0, len(obs)))
+    k = 0
+    out = np.zeros(len(found))
+    for p, (_, inside) in enumerate(found):
+        n = int(inside.sum())
+        if n >= 2:
+            c = np.full((len(deltas), len(obs)), np.nan)
+            c[inside] = feats[k : k + n]
+            out[p] = fractional_nearest(c, obs) - search
+        k += n
+    return out
+
+
+class PlaybackClock:
+    """Playhead of the best path along its training take (tempo-adaptive playback).
+
+    Parameters
+    ----------
+    length : int
+        D, frames per clip.
+    hop : int
+        Output frames per observation.
+    rate_range : tuple of float, default=(0.5, 2.0)
+        Playback rates (take frames per output frame) followed; a measured advance
+        outside ``rate_range × hop`` (another take, a jump back or far ahead along the
+        graph) restarts the playhead at the measured position at rate 1.
+    """
+
+    def __init__(self, length: int, hop: int, rate_range=(0.5, 2.0)):
+        self.length = int(length)
+        self.hop = int(hop)
+        self.rate_range = tuple(rate_range)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the playhead (the next observation starts at rate 1)."""
+        self._take = None
+        self._pos = None
+
+    def advance(self, take: int, start: int, end_offset: float, n_frames: int | None = None) -> np.ndarray:
+        """Frames to play for one observation, in the decoded clip's own frame index.
+
+        Parameters
+        ----------
+        take, start : int
+            Take and first take frame of the best path's clip.
+        end_offset : float
+            Measured offset (frames) of the observed window's end from the clip's
+            last frame (:func:`phase_offsets`).
+        n_frames : int, optional
+            Positions returned, default ``hop + 1``: the frame before the played
+            ones, then the played ones (D on a first call that plays a whole clip).
+
+        Returns
+        -------
+        ndarray of shape (n_frames,)
+            Fractional clip frames, the last at ``D − 1 + end_offset``. Continuing the
+            same take at a rate r = (end − previous end) / hop inside ``rate_range`` they
+            are the previous end + r·k (k = hop+1−n_frames … hop), else spaced by 1.
+        """
+        h = self.hop
+        n = h + 1 if n_frames is None else int(n_frames)
+        end = start + self.length - 1 + float(end_offset)
+        k = np.arange(h + 1 - n, h + 1, dtype=float)
+        lo, hi = self.rate_range
+        if self._take == take and lo * h <= end - self._pos <= hi * h:
+            x = self._pos + (end - self._pos) * k / h
+        else:
+            x = end - h + k
+        self._take, self._pos = take, float(x[-1])
+        return x - start
+
+
+def path_frames(clock: PlaybackClock, take: np.ndarray, start: np.ndarray, end_offsets: np.ndarray,
+                n_frames: int | None = None) -> np.ndarray:
+    """Clip frames of every kept path for one observation: the best path's playhead, each path ending at its own match.
+
+    Row 0 is the best path: ``clock`` advances along its take (:meth:`PlaybackClock.advance`);
+    every path plays the same frame steps, shifted so that its last frame is its own
+    measured end, ``D − 1 + end_offsets[p]`` (paths that are neighbours in one take then
+    play the same take frames instead of being blended out of phase).
+
+    Parameters
+    ----------
+    clock : PlaybackClock
+    take, start : ndarray of shape (p,)
+        Take and first take frame of each path's clip, best first.
+    end_offsets : ndarray of shape (p,), frames
+        :func:`phase_offsets` of the paths' clips.
+    n_frames : int, optional
+        As :meth:`PlaybackClock.advance`.
+
+    Returns
+    -------
+    ndarray of shape (p, n_frames)
+        Fractional clip frames for :meth:`AlignedBlender.step_at`.
+    """
+    ends = np.asarray(end_offsets, float)
+    x = clock.advance(int(take[0]), int(start[0]), float(ends[0]), n_frames)
+    return (x - x[-1])[None] + (clock.length - 1 + ends)[:, None]
+
+
+class AlignedBlender(Blender):
+    """:class:`Blender` that can also play clips at fractional frames along their takes (:meth:`step_at`).
+
+    Parameters
+    ----------
+    rotations, root_translation, hop, transition_frames, heading_tau :
+        As :class:`Blender` (the states' clips).
+    take, start : ndarray of shape (n,)
+        Take and first take frame of each state's clip.
+    take_rotations, take_root : TakeFrames
+        The training takes' local joint rotations (J, 4) and root translation (3,) m
+        per frame, from which fractional frames (also past a clip's own frames) are
+        interpolated (slerp, linear).
+    """
+
+    def __init__(self, rotations, root_translation, hop, transition_frames=4, heading_tau=None, *, take, start,
+                 take_rotations: TakeFrames, take_root: TakeFrames):
+        super().__init__(rotations, root_translation, hop, transition_frames, heading_tau)
+        self.take = np.asarray(take, dtype=np.int64)
+        self.start = np.asarray(start, dtype=np.int64)
+        self.take_rotations = take_rotations
+        self.take_root = take_root
+
+    @property
+    def started(self) -> bool:
+        """Whether a frame has been played since the last :meth:`reset`."""
+        return self._last is not None
+
+    def frames_at(self, states, frames):
+        """Rotations (p, f, J, 4) and root translation (p, f, 3) m of ``states`` at clip frames ``frames`` (p, f)."""
+        states = np.asarray(states)
+        t = self.take[states]
+        x = self.start[states][:, None] + np.asarray(frames, float)
+        a, b, w = self.take_rotations.index(t, x)
+        R = self.take_rotations.frames
+        wq = np.broadcast_to(w[..., None], a.shape + R.shape[1:2])
+        rot = quat.slerp(R[a], R[b], wq)
+        rot = np.where((w == 0)[..., None, None], R[a], rot)  # whole frames exactly
+        T = self.take_root.frames
+        root = (1.0 - w)[..., None] * T[a] + w[..., None] * T[b]
+        return rot, root
+
+    def step_at(self, states, weights, frames, prefix: bool = False, sensed_dheading=None):
+        """Play one observation's frames at fractional clip frames.
+
+        Parameters
+        ----------
+        states, weights : ndarray of shape (p,)
+            As :meth:`Blender.step`.
+        frames : ndarray of shape (p, f)
+            Clip frame of each path for the frame before the played ones (column 0)
+            and the f − 1 played ones (:meth:`PlaybackClock.advance`); f = hop + 1, or D
+            on a first call with ``prefix`` (all f emitted).
+        sensed_dheading : ndarray of shape (D,), optional
+            As :meth:`Blender.step`; its last f entries are used.
+
+        Returns
+        -------
+        As :meth:`Blender.step`.
+        """
+        w = np.asarray(weights, float)
+        rot, root = self.frames_at(states, frames)
+        best = int(np.argmax(w))
+        heading0 = float(quat.yaw(rot[best, 0, 0]))  # used on a first call only, as step's clip heading
+        rest, dh, step, y = root_motion(rot, root)
+        rot[:, :, 0] = rest
+        pose = rot[0] if len(w) == 1 else quat.weighted_mean(rot, w, axis=0)
+        wn = w / w.sum()
+        sensed = None if sensed_dheading is None else np.asarray(sensed_dheading, float)[-rot.shape[1]:]
+        return self.play(pose, wn @ dh, np.einsum("p,pfc->fc", wn, step), wn @ y, root[best, 0], heading0, prefix,
+                         sensed)
