@@ -53,7 +53,7 @@ class BlenderNode(Node):
         states = np.asarray(msg.path_states, dtype=np.int64).reshape(v, -1)[:, -1]
         # a one-step path is the decoder's first observation: only then are the window's earlier frames new
         rot, root, pos = self.blender.step(states, msg.weights, msg.stopped, prefix=msg.window <= 1,
-                                           sensed_dheading=msg.sensed_dheading)
+                                           sensed_dheading=msg.sensed_dheading, end_offsets=msg.end_offsets)
         best = int(states[int(np.argmax(msg.weights))])
         for p in pose_messages(frame_stamps(stamp_of(msg), len(rot), self.rate), rot, root, pos,
                                method=self.method, skeleton=self.take_names[0], clip=best,

@@ -10,7 +10,7 @@ model : str (required)
 
 Topics: subscribes ``observation`` (sparsemocap_msgs/Observation); publishes ``paths``
 (sparsemocap_msgs/DecodedPaths: graph states per path and step, log scores, blend
-weights, category, stopped).
+weights, category, stopped, per-path end offsets for playback="aligned").
 """
 
 from __future__ import annotations
@@ -37,4 +37,4 @@ class HmmDecoder(Node):
         self.pub.publish(DecodedPaths(header=header(stamp_of(msg)), window=d.path_states.shape[1],
                                       path_states=d.path_states.ravel(), probabilities=d.log_scores,
                                       weights=d.weights, category=d.category, stopped=d.stopped,
-                                      sensed_dheading=msg.sensed_dheading))
+                                      sensed_dheading=msg.sensed_dheading, end_offsets=d.end_offsets))

@@ -19,6 +19,16 @@ the start heading with this time constant, see
 :class:`~sparsemocap.model.blend.Blender`), so a gain from it is not credited
 to one method only; likewise ``heading_source="gyro"`` (the leak's target is the
 gyro-sensed heading, :mod:`sparsemocap.model.heading`) and ``heading_sites``.
+
+For the same reason the clip-retrieving baselines (KNN, PCA, LDA) take ``playback``
+("clip", default, the thesis; or "aligned"): ours's tempo-adaptive playback
+(:class:`~sparsemocap.model.blend.AlignedBlender`), post-processing any clip player can
+use. Each retrieved clip is aligned to the observed window to a fraction of a frame
+(:func:`~sparsemocap.model.blend.phase_offsets`) in the space the method retrieves in
+(KNN: raw sensor windows; PCA and LDA: their PCA features, where ours aligns too) and
+played along its training take at the rate the nearest clip's alignment implies
+(:class:`~sparsemocap.model.blend.PlaybackClock`); KNN's k windows are aligned one by
+one, as ours's kept paths.
 """
 
 from __future__ import annotations
@@ -28,7 +38,7 @@ from sklearn.preprocessing import PolynomialFeatures
 
 from ..motion import quat
 from ._base import BaseEstimator, Integral, Interval, Real, StrOptions, check_is_fitted
-from .blend import Blender, root_motion
+from .blend import AlignedBlender, Blender, PlaybackClock, TakeFrames, path_frames, phase_offsets, root_motion
 from .clips import Clips, make_clips
 from .cluster import ClipKMeans, ClusterLDA
 from .heading import YawRateTracker, site_weights
@@ -76,24 +86,47 @@ def _tau_frames(method) -> float | None:
 
 
 class _ClipDecoder(_SensedHeading):
-    """Stream decoder for a method that picks (clips, weights) per window."""
+    """Stream decoder for a method that picks (clips, weights) per window, best clip first.
+
+    With ``playback="aligned"`` the clips are played at fractional frames along their
+    training takes, exactly as ours's ``ReconstructionDecoder`` plays its kept paths.
+    """
 
     def __init__(self, method):
         self.method = method
         c = method.clips_
-        self.blender = Blender(c.rotations, c.root_translation, method.hop_, method.transition_frames,
-                               _tau_frames(method))
+        tau = _tau_frames(method)
+        self.clock = None
+        if getattr(method, "playback", "clip") == "aligned":  # artifacts from before the option play clips
+            self.blender = AlignedBlender(c.rotations, c.root_translation, method.hop_, method.transition_frames, tau,
+                                          take=c.take, start=c.start,
+                                          take_rotations=TakeFrames(c.rotations, c.take, c.start),
+                                          take_root=TakeFrames(c.root_translation, c.take, c.start))
+            self.clock = PlaybackClock(method.length, method.hop_)
+            self._take_sensors = TakeFrames(c.sensors, c.take, c.start)
+        else:
+            self.blender = Blender(c.rotations, c.root_translation, method.hop_, method.transition_frames, tau)
         self._init_heading(method)
 
     def reset(self):
         self.blender.reset()
+        if self.clock is not None:
+            self.clock.reset()
         self._reset_heading()
 
     def push(self, window, prefix=False):
         window = np.asarray(window, float)
         sensed = self._sensed(window)
         states, weights = self.method.select(window[None])
-        return self.blender.step(states[0], weights[0], prefix=prefix, sensed_dheading=sensed)
+        states, weights = states[0], weights[0]
+        if self.clock is None:
+            return self.blender.step(states, weights, prefix=prefix, sensed_dheading=sensed)
+        m, b = self.method, self.blender
+        take, start = b.take[states], b.start[states]
+        ends = phase_offsets(m._alignment_features, self._take_sensors, window, take, start, m.hop_)
+        n = m.length if (prefix and not b.started) else m.hop_ + 1
+        return b.step_at(states, weights, path_frames(self.clock, take, start, ends, n), prefix=prefix,
+                         sensed_dheading=sensed)
 
     def hold(self, n_frames=None):
         return self.blender.hold(n_frames)
@@ -108,6 +141,8 @@ class _Baseline(BaseEstimator):
         "heading_source": [StrOptions({"start", "gyro"})],
         "heading_sites": [StrOptions({"ankles", "wrists", "all"})],
     }
+    # the clip-retrieving baselines (not the polynomial, which predicts frames: there is no clip to re-time)
+    _clip_common = {**_common, "playback": [StrOptions({"clip", "aligned"})]}
 
     @property
     def hop_(self) -> int:
@@ -132,12 +167,15 @@ class KNNBaseline(_Baseline):
     k : int, default=5
     length, hop, transition_frames, heading_tau, heading_source, heading_sites :
         As :class:`~sparsemocap.model.pipeline.ReconstructionModel` (all baselines).
+    playback : {"clip", "aligned"}, default="clip"
+        As :class:`~sparsemocap.model.pipeline.ReconstructionModel` (KNN, PCA, LDA); KNN
+        aligns each of its k windows in raw sensor space, the space it retrieves in.
     """
 
-    _parameter_constraints = {"k": [Interval(Integral, 1, None, closed="left")], **_Baseline._common}
+    _parameter_constraints = {"k": [Interval(Integral, 1, None, closed="left")], **_Baseline._clip_common}
 
     def __init__(self, k=5, length=10, hop=None, transition_frames=4, heading_tau=None, heading_source="start",
-                 heading_sites="ankles"):
+                 heading_sites="ankles", playback="clip"):
         self.k = k
         self.length = length
         self.hop = hop
@@ -145,6 +183,7 @@ class KNNBaseline(_Baseline):
         self.heading_tau = heading_tau
         self.heading_source = heading_source
         self.heading_sites = heading_sites
+        self.playback = playback
 
     def fit(self, takes, y=None):
         self._validate_params()
@@ -152,6 +191,12 @@ class KNNBaseline(_Baseline):
         self.X_ = self.clips_.sensors.reshape(len(self.clips_), -1)
         self.sq_ = (self.X_**2).sum(1)
         return self
+
+    @staticmethod
+    def _alignment_features(windows):
+        """Windows (k, D, W, 6) as KNN compares them: flattened raw sensors (k, D·W·6)."""
+        windows = np.asarray(windows, float)
+        return windows.reshape(len(windows), -1)
 
     def select(self, windows):
         """k nearest clips and weights per window: (n, k) ids, (n, k) weights summing to 1."""
@@ -174,17 +219,19 @@ class PCABaseline(_Baseline):
     ----------
     variance, accel_weight, gyro_weight :
         :class:`~sparsemocap.model.reduce.SensorPCA`.
+    playback : {"clip", "aligned"}, default="clip"
+        As :class:`KNNBaseline`; the clip is aligned in the PCA feature space (as ours).
     """
 
     _parameter_constraints = {
         "variance": [Interval(Real, 0, 1, closed="right")],
         "accel_weight": [Interval(Real, 0, None, closed="left")],
         "gyro_weight": [Interval(Real, 0, None, closed="left")],
-        **_Baseline._common,
+        **_Baseline._clip_common,
     }
 
     def __init__(self, variance=0.99, accel_weight=1.0, gyro_weight=1.0, length=10, hop=None, transition_frames=4,
-                 heading_tau=None, heading_source="start", heading_sites="ankles"):
+                 heading_tau=None, heading_source="start", heading_sites="ankles", playback="clip"):
         self.variance = variance
         self.accel_weight = accel_weight
         self.gyro_weight = gyro_weight
@@ -194,6 +241,7 @@ class PCABaseline(_Baseline):
         self.heading_tau = heading_tau
         self.heading_source = heading_source
         self.heading_sites = heading_sites
+        self.playback = playback
 
     def fit(self, takes, y=None):
         self._validate_params()
@@ -201,6 +249,10 @@ class PCABaseline(_Baseline):
         self.pca_ = SensorPCA(self.variance, self.accel_weight, self.gyro_weight).fit(self.clips_.sensors)
         self.features_ = self.pca_.transform(self.clips_.sensors)
         return self
+
+    def _alignment_features(self, windows):
+        """Windows (k, D, W, 6) to their weighted PCA features (k, r): where ours aligns its clips (LDA too)."""
+        return self.pca_.transform(windows)
 
     def select(self, windows):
         check_is_fitted(self)
@@ -219,6 +271,9 @@ class LDABaseline(PCABaseline):
     ----------
     n_clusters, shrinkage, random_state :
         As :class:`~sparsemocap.model.pipeline.ReconstructionModel`.
+    playback : {"clip", "aligned"}, default="clip"
+        As :class:`PCABaseline` (aligned in the PCA features, before the LDA projection:
+        as ours, whose clusters and LDA are these).
     """
 
     _parameter_constraints = {
@@ -230,9 +285,9 @@ class LDABaseline(PCABaseline):
 
     def __init__(self, n_clusters=10, shrinkage=1e-3, variance=0.99, accel_weight=1.0, gyro_weight=1.0,
                  length=10, hop=None, transition_frames=4, random_state=0, heading_tau=None, heading_source="start",
-                 heading_sites="ankles"):
+                 heading_sites="ankles", playback="clip"):
         super().__init__(variance, accel_weight, gyro_weight, length, hop, transition_frames, heading_tau,
-                         heading_source, heading_sites)
+                         heading_source, heading_sites, playback)
         self.n_clusters = n_clusters
         self.shrinkage = shrinkage
         self.random_state = random_state
@@ -298,6 +353,10 @@ class PolynomialBaseline(_Baseline):
     and the ridge term both shrink toward the mean training pose, not toward
     zero; the predicted root height is kept within the training heights (a
     regression far outside its data otherwise floats the body above the floor).
+
+    It has no ``playback`` option (unlike KNN, PCA, LDA): it predicts the played
+    frames themselves from the window, not a training clip that could be re-timed
+    along its take; its timing is the observed window's by construction.
 
     Parameters
     ----------

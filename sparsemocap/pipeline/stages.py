@@ -9,20 +9,30 @@ They call the very objects the offline decoder builds (``model.decoder()``'s
 ``viterbi`` and ``blender``, ``model._observe_one``, the model's category
 detector) in the same order, so the graph's poses equal the offline
 ``model.reconstruct`` of the same frames (checked by the parity test).
+
+A model with ``playback="aligned"`` (tempo-adaptive playback) splits its timing the
+same way: the decoder aligns each kept path's clip to the observation
+(:func:`~sparsemocap.model.blend.phase_offsets`, which needs the observation's
+features) and sends the per-path end offsets with the paths; the blender keeps the
+playhead (:class:`~sparsemocap.model.blend.PlaybackClock`) and plays the frames it
+gives (:meth:`~sparsemocap.model.blend.AlignedBlender.step_at`). In the graph this
+needs ``emission="feature"``: only then are the observation message's features the
+weighted PCA features the alignment is measured in.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from sparsemocap.model.blend import PlaybackClock, TakeFrames, path_frames, phase_offsets
 from sparsemocap.model.category import limb_variation
 from sparsemocap.model.hmm import soft_cluster_probabilities
 from sparsemocap.motion import fk_positions, forward_kinematics, quat
 
 __all__ = ["Observation", "Observer", "PathDecoder", "PoseBlender", "skeleton_offsets", "model_skeleton",
-           "category_names"]
+           "category_names", "aligned_playback", "Decoded"]
 
 
 @dataclass
@@ -56,6 +66,11 @@ class Observation:
 
 def category_names(model) -> list[str]:
     return list(model.clips_.categories)
+
+
+def aligned_playback(model) -> bool:
+    """Whether ``model`` plays tempo-adaptively (``playback="aligned"``; older artifacts play clips)."""
+    return getattr(model, "playback", "clip") == "aligned"
 
 
 class Observer:
@@ -98,22 +113,43 @@ class Observer:
 
 @dataclass
 class Decoded:
-    """One hmm_decoder step: the kept paths, the category and the stop flag."""
+    """One hmm_decoder step: the kept paths, the category and the stop flag.
+
+    ``end_offsets`` (v,), frames: where the observed window's end aligns relative to each
+    path's clip's last frame (``playback="aligned"``); empty for clip playback.
+    """
 
     path_states: np.ndarray   # (v, m') graph states
     log_scores: np.ndarray    # (v,)
     weights: np.ndarray       # (v,)
     category: str
     stopped: bool
+    end_offsets: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 class PathDecoder:
-    """The windowed-Viterbi half of ``ReconstructionDecoder.push`` (observation in, paths out)."""
+    """The windowed-Viterbi half of ``ReconstructionDecoder.push`` (observation in, paths out).
+
+    Raises
+    ------
+    ValueError
+        For a ``playback="aligned"`` model whose emission is not ``"feature"``: the
+        observation message then carries no weighted PCA features to align in.
+    """
 
     def __init__(self, model):
         self.model = model
         self.viterbi = model.decoder().viterbi
         self.categories = category_names(model)
+        self._take_sensors = None
+        if aligned_playback(model):
+            if model.emission != "feature":
+                raise ValueError(f"playback='aligned' in the live graph needs emission='feature' (the observation's "
+                                 f"features are then the weighted PCA features the clips are aligned in); the model "
+                                 f"has emission={model.emission!r}")
+            c, nodes = model.clips_, model.graph_.nodes_
+            self._take_sensors = TakeFrames(c.sensors, c.take, c.start)
+            self._take, self._start = c.take[nodes], c.start[nodes]  # per graph state, as the model's blender
         self.reset()
 
     def reset(self) -> None:
@@ -138,23 +174,38 @@ class PathDecoder:
         self._started = True
         shown = cat if cat is not None else m.categories_.category_of(var)
         name = self.categories[shown] if 0 <= shown < len(self.categories) else ""
-        return Decoded(paths.path_states, paths.log_scores, paths.weights, name, stopped)
+        ends = np.zeros(0)
+        if self._take_sensors is not None:
+            # as ReconstructionDecoder._play_aligned, from the observation's features instead of its window
+            states = paths.path_states[:, -1]
+            ends = phase_offsets(m.pca_.transform, self._take_sensors, None, self._take[states], self._start[states],
+                                 m.hop_, observed=np.asarray(features, float))
+        return Decoded(paths.path_states, paths.log_scores, paths.weights, name, stopped, ends)
 
 
 class PoseBlender:
-    """The blending half: kept paths in, ``hop`` frames of pose out (``D`` on the first call)."""
+    """The blending half: kept paths in, ``hop`` frames of pose out (``D`` on the first call).
+
+    For a ``playback="aligned"`` model it keeps the playhead (the offline decoder's
+    :class:`~sparsemocap.model.blend.PlaybackClock`) and plays each path at the frames
+    the decoder's ``end_offsets`` give; paths without offsets (a clip-playback decoder,
+    an old recording) are played at the clips' own speed.
+    """
 
     def __init__(self, model):
         self.model = model
         self.blender = model.decoder().blender
         self.parents, self.offsets = model_skeleton(model)
+        self.clock = PlaybackClock(model.length, model.hop_) if aligned_playback(model) else None
         self.reset()
 
     def reset(self) -> None:
         self.blender.reset()
+        if self.clock is not None:
+            self.clock.reset()
         self._first = True
 
-    def step(self, states, weights, stopped: bool, prefix: bool = True, sensed_dheading=None):
+    def step(self, states, weights, stopped: bool, prefix: bool = True, sensed_dheading=None, end_offsets=None):
         """Returns rotations (k, J, 4), root translation (k, 3) m, positions (k, J, 3) m.
 
         ``sensed_dheading``: the observation's gyro-sensed heading changes (D,), rad, or
@@ -163,13 +214,27 @@ class PoseBlender:
         ``prefix``: on this blender's first call, also play the first window's earlier
         frames (as offline). The blender node passes "the decoder's first step", so a
         respawned blender joining a running stream does not re-emit past frames.
+
+        ``end_offsets``: per path (p,), frames (:attr:`Decoded.end_offsets`); None or
+        empty plays the clips at their own speed.
         """
         if stopped and not self._first:
+            if self.clock is not None:
+                self.clock.reset()  # as offline: after a stop the playhead resumes at rate 1
             rot, root = self.blender.hold()
         else:
+            states, weights = np.asarray(states), np.asarray(weights, float)
             sensed = None if sensed_dheading is None or len(sensed_dheading) == 0 else np.asarray(sensed_dheading, float)
-            rot, root = self.blender.step(np.asarray(states), np.asarray(weights, float),
-                                          prefix=self._first and prefix, sensed_dheading=sensed)
+            first = self._first and prefix
+            if self.clock is not None and end_offsets is not None and len(end_offsets) == len(states):
+                b, m = self.blender, self.model
+                n = m.length if (first and not b.started) else m.hop_ + 1
+                frames = path_frames(self.clock, b.take[states], b.start[states], end_offsets, n)
+                rot, root = b.step_at(states, weights, frames, prefix=first, sensed_dheading=sensed)
+            else:
+                if self.clock is not None:
+                    self.clock.reset()  # clip timing in between: the playhead does not continue across it
+                rot, root = self.blender.step(states, weights, prefix=first, sensed_dheading=sensed)
         self._first = False
         return rot, root, self.positions(rot, root)
 

@@ -107,17 +107,19 @@ FEATURE_GYRO = {"emission": "feature", "start": "uniform", "threshold": 0.5, "fe
                 "heading_tau": 0.25, "heading_source": "gyro"}
 
 
-@pytest.mark.parametrize("variant", ["thesis", "heading_tau", "feature-gyro"])
+@pytest.mark.parametrize("variant", ["thesis", "heading_tau", "feature-gyro", "feature-aligned"])
 def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, variant):
     """The three graph stages, one window at a time, give exactly the offline decoder's poses."""
     from sparsemocap.model import load_model
     from sparsemocap.pipeline.training import train_models
 
-    if variant == "feature-gyro":
+    if variant in ("feature-gyro", "feature-aligned"):
         paths = train_models(("02_01",), seed=1, methods=(), model_params=FEATURE_GYRO, cache=tmp_path,
                              data_root=shared_data, log=lambda msg: None)
         model = load_model(paths["ours"])
         assert model.heading_tracker() is not None
+        if variant == "feature-aligned":
+            model.set_params(playback="aligned")  # tempo-adaptive: the decoder sends per-path end offsets
     else:
         model = load_model(models / "ours.smc")
     if variant == "heading_tau":
@@ -137,7 +139,9 @@ def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, va
         for w in ([] if f is None else ws.push(f)):
             o = obs.observe(w.data, w.gyro_history)
             d = dec.step(o.cluster, o.cluster_scores, o.features, o.limb_variation)
-            r, root, pos = bl.step(d.path_states[:, -1], d.weights, d.stopped, sensed_dheading=o.sensed_dheading)
+            assert len(d.end_offsets) == (len(d.weights) if variant == "feature-aligned" else 0)
+            r, root, pos = bl.step(d.path_states[:, -1], d.weights, d.stopped, sensed_dheading=o.sensed_dheading,
+                                   end_offsets=d.end_offsets)
             R.append(r)
             P.append(root)
     R, P = np.concatenate(R), np.concatenate(P)
