@@ -173,6 +173,9 @@ class PathDecoder:
         stopped = bool(m.stop_ratio > 0 and self._started and m.categories_.stopped_at(var))
         self._started = True
         shown = cat if cat is not None else m.categories_.category_of(var)
+        decided = getattr(self.viterbi, "category_filter", None)
+        if decided is not None and decided.log_belief is not None:
+            shown = int(np.argmax(decided.log_belief))  # category_source="filter": what gave the bonus, not eq. 24
         name = self.categories[shown] if 0 <= shown < len(self.categories) else ""
         ends = np.zeros(0)
         if self._take_sensors is not None:

@@ -107,13 +107,23 @@ FEATURE_GYRO = {"emission": "feature", "start": "uniform", "threshold": 0.5, "fe
                 "heading_tau": 0.25, "heading_source": "gyro"}
 
 
-@pytest.mark.parametrize("variant", ["thesis", "heading_tau", "feature-gyro", "feature-aligned"])
+# the mixed model's category filter (category_source="filter") needs two categories to decide between
+FEATURE_FILTER = {"emission": "feature", "start": "uniform", "threshold": 0.6, "feature_scale": 0.5,
+                  "heading_tau": 1.0, "heading_source": "gyro", "category_source": "filter", "category_bonus": 30.0}
+
+
+@pytest.mark.parametrize("variant", ["thesis", "heading_tau", "feature-gyro", "feature-aligned", "feature-filter"])
 def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, variant):
     """The three graph stages, one window at a time, give exactly the offline decoder's poses."""
     from sparsemocap.model import load_model
     from sparsemocap.pipeline.training import train_models
 
-    if variant in ("feature-gyro", "feature-aligned"):
+    if variant == "feature-filter":
+        paths = train_models(("02_01", "02_08"), seed=1, methods=(), model_params=FEATURE_FILTER, cache=tmp_path,
+                             data_root=shared_data, log=lambda msg: None)
+        model = load_model(paths["ours"])
+        assert len(stages.category_names(model)) == 2
+    elif variant in ("feature-gyro", "feature-aligned"):
         paths = train_models(("02_01",), seed=1, methods=(), model_params=FEATURE_GYRO, cache=tmp_path,
                              data_root=shared_data, log=lambda msg: None)
         model = load_model(paths["ours"])
@@ -133,13 +143,14 @@ def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, va
     al = stream.SiteAligner(sites, 60.0)
     ws = stream.WindowStream(model.length, model.hop_, 60.0, history=model.category_frames)
     obs, dec, bl = stages.Observer(model), stages.PathDecoder(model), stages.PoseBlender(model)
-    R, P = [], []
+    R, P, shown = [], [], []
     for _, s, i in sim.merged_order(samples, sites):
         f = al.push(s, rec[s][0][i], rec[s][1][i], rec[s][2][i])
         for w in ([] if f is None else ws.push(f)):
             o = obs.observe(w.data, w.gyro_history)
             d = dec.step(o.cluster, o.cluster_scores, o.features, o.limb_variation)
             assert len(d.end_offsets) == (len(d.weights) if variant == "feature-aligned" else 0)
+            shown.append(d.category)
             r, root, pos = bl.step(d.path_states[:, -1], d.weights, d.stopped, sensed_dheading=o.sensed_dheading,
                                    end_offsets=d.end_offsets)
             R.append(r)
@@ -148,6 +159,12 @@ def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, va
     assert len(R) >= len(rot_off) - model.hop_
     np.testing.assert_array_equal(R, rot_off[:len(R)])
     np.testing.assert_array_equal(P, root_off[:len(P)])
+    if variant == "feature-filter":
+        # the published category is the filter's decision: a walk is walking once the filter has settled
+        names = stages.category_names(model)
+        walking = [n for n in names if "walk" in n]
+        assert len(walking) == 1 and shown[-1] == walking[0]
+        assert sum(c == walking[0] for c in shown) >= 0.9 * len(shown)
 
 
 def test_skeleton_offsets_invert_forward_kinematics(models):
