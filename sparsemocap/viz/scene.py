@@ -35,7 +35,7 @@ import numpy as np
 
 from . import geometry as geo
 
-__all__ = ["PALETTE", "STATE_COLORS", "color_for", "AvatarScene", "exemplar_scene"]
+__all__ = ["OFF_SCREEN_ENV", "PALETTE", "STATE_COLORS", "color_for", "default_off_screen", "AvatarScene", "exemplar_scene"]
 
 #: The thesis's fixed colours (§4): method name → RGB in [0, 1].
 PALETTE: dict[str, tuple[float, float, float]] = {
@@ -89,10 +89,34 @@ def _to_rgb(color) -> tuple[float, float, float]:
     return tuple(float(c) for c in pv.Color(color).float_rgb)
 
 
+#: Environment variable that forces the choice of ``off_screen=None``: "1"/"true" off-screen, "0"/"false" a window.
+OFF_SCREEN_ENV = "SPARSEMOCAP_OFF_SCREEN"
+
+_SOFTWARE_GL = ("llvmpipe", "softpipe", "swrast", "swiftshader", "software rasterizer")
+
+
 def _has_display() -> bool:
     if not sys.platform.startswith("linux"):
         return True
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def default_off_screen() -> bool:
+    """What ``off_screen=None`` means here: `OFF_SCREEN_ENV` if set, else True when there is no display.
+
+    Raises
+    ------
+    ValueError
+        `OFF_SCREEN_ENV` holds something other than 1/0/true/false/yes/no.
+    """
+    env = os.environ.get(OFF_SCREEN_ENV, "").strip().lower()
+    if env in ("1", "true", "yes"):
+        return True
+    if env in ("0", "false", "no"):
+        return False
+    if env:
+        raise ValueError(f"environment variable {OFF_SCREEN_ENV} must be 1, 0, true or false. Got {env!r} instead.")
+    return not _has_display()
 
 
 def format_info(info: Mapping | None) -> str:
@@ -199,7 +223,11 @@ class AvatarScene:
         Width and height in pixels.
     off_screen : bool or None, default=None
         None renders off-screen when there is no display (no ``DISPLAY`` /
-        ``WAYLAND_DISPLAY`` on Linux).
+        ``WAYLAND_DISPLAY`` on Linux), in a window otherwise; the environment
+        variable ``SPARSEMOCAP_OFF_SCREEN`` (1 or 0) overrides that guess.
+        A window that cannot be opened (VTK could not connect to the X server
+        and fell back to EGL) turns into off-screen rendering, with the reason
+        in `display_error`.
     lane_spacing : float, default=1.0
         Distance between lanes, metres.
     root_motion : {"relative", "inplace", "world"}, default="relative"
@@ -256,7 +284,8 @@ class AvatarScene:
         if len(window_size) != 2 or min(window_size) < 16:
             raise ValueError(f"The 'window_size' parameter of AvatarScene must be (width, height) >= 16 pixels. Got {window_size!r} instead.")
         self.window_size = (int(window_size[0]), int(window_size[1]))
-        self.off_screen = (not _has_display()) if off_screen is None else bool(off_screen)
+        self.off_screen = default_off_screen() if off_screen is None else bool(off_screen)
+        self.display_error: str | None = None  # why a window was asked for but could not be opened
         self.lane_spacing = float(lane_spacing)
         self.root_motion = root_motion
         self.yaw = float(yaw)
@@ -276,6 +305,8 @@ class AvatarScene:
         self._avatars: dict[str, _Avatar] = {}
         self._info: dict = {}
         self._shown = False
+        self._closed_by_user = False
+        self._auto_msaa = False
         self._last_render_time: float | None = None
         self._cam_target: np.ndarray | None = None
         self._cam_distance: float | None = None
@@ -286,11 +317,22 @@ class AvatarScene:
 
         if anti_aliasing not in (None, "auto", "msaa", "ssaa", "fxaa"):
             raise ValueError(f"The 'anti_aliasing' parameter of AvatarScene must be None, 'auto', 'msaa', 'ssaa' or 'fxaa'. Got {anti_aliasing!r} instead.")
+        p = pv.Plotter(off_screen=self.off_screen, window_size=list(self.window_size), title=title)
+        if not self.off_screen and sys.platform.startswith("linux") \
+                and p.render_window.GetClassName() != "vtkXOpenGLRenderWindow":
+            # VTK could not open the X display and fell back to a headless window; its X
+            # interactor would refuse to process events, so render off-screen instead.
+            self.display_error = (f"no window: VTK could not connect to the X server "
+                                  f"(DISPLAY={os.environ.get('DISPLAY', '')!r}) and fell back to "
+                                  f"{p.render_window.GetClassName()}; rendering off-screen")
+            p.close()
+            self.off_screen = True
+            p = pv.Plotter(off_screen=True, window_size=list(self.window_size), title=title)
         if anti_aliasing == "auto":
             anti_aliasing = None if self.off_screen else "msaa"
+            self._auto_msaa = anti_aliasing == "msaa"  # dropped at the first render if GL is software
         # pyvista's default of 8 multisamples costs ~30 ms a frame in software GL (llvmpipe).
         samples = 4 if anti_aliasing == "msaa" else 0
-        p = pv.Plotter(off_screen=self.off_screen, window_size=list(self.window_size), title=title)
         p.render_window.SetMultiSamples(samples)
         p.set_background(_BACKGROUND)
         if anti_aliasing in ("ssaa", "fxaa"):
@@ -601,7 +643,15 @@ class AvatarScene:
         Returns
         -------
         image : ndarray of shape (height, width, 3), uint8, or None
+            None when ``return_image`` is False or the window has been closed. In a
+            window the image has the window's current size (the user may resize it).
         """
+        if self._closed_by_user:
+            return None
+        if not self.off_screen and not self._shown:
+            # pyvista's show() draws once with its own reset camera: do it first, so that
+            # the frame left in the window is this one
+            self.show()
         now = time.perf_counter()
         if dt is None and self._last_render_time is not None:
             dt = min(now - self._last_render_time, 0.25)
@@ -612,6 +662,12 @@ class AvatarScene:
         # screenshot(); drive the VTK window directly instead.
         self._plotter._first_time = False
         self._plotter.render_window.Render()
+        if self._auto_msaa:
+            self._auto_msaa = False
+            if self.software_gl():
+                # 4x MSAA costs ~130 ms a frame at 1280x720 in llvmpipe in a window (~35 ms without):
+                # "auto" is meant to be cheap, so drop it (VTK re-creates its framebuffer).
+                self._plotter.render_window.SetMultiSamples(0)
         if not return_image:
             return None
         return self._grab()
@@ -643,31 +699,68 @@ class AvatarScene:
         iio.imwrite(path, img)
         return img
 
+    def software_gl(self) -> bool:
+        """True if OpenGL is a software rasteriser (Mesa llvmpipe and the like); valid after a first render."""
+        caps = self._plotter.render_window.ReportCapabilities() or ""
+        line = next((ln for ln in caps.splitlines() if "renderer string" in ln.lower()), "")
+        return any(k in line.lower() for k in _SOFTWARE_GL)
+
     # ----------------------------------------------------------- interactive
+    @property
+    def closed(self) -> bool:
+        """True once the user has closed the window (close button, or the ``q``/``e`` keys)."""
+        return self._closed_by_user
+
     def show(self) -> None:
         """Open the window without blocking (no-op off-screen); then call `spin_once` from a timer."""
-        if self.off_screen or self._shown:
+        if self.off_screen or self._shown or self._closed_by_user:
             return
         self._plotter.show(title=self.title, interactive_update=True, auto_close=False)
         self._shown = True
 
-    def spin_once(self) -> bool:
-        """Render (no pixel read-back) and process window events once; False once the window is closed."""
+    def process_events(self) -> bool:
+        """Handle the window's pending events (mouse, keys, expose, close) once, without waiting.
+
+        Returns False once the user has closed the window; the window is then destroyed
+        and every later `render` returns None. Off-screen: nothing to do, True.
+        """
         if self.off_screen:
-            self.render(return_image=False)
             return True
-        if not self._shown:
-            self.show()
-        if self._plotter.render_window is None:  # closed by the user
+        if self._closed_by_user:
             return False
-        self.render(return_image=False)
-        if self._plotter.iren is not None:
-            self._plotter.iren.process_events()
-        return self._plotter.render_window is not None
+        if not self._shown:
+            self.render(return_image=False)  # opens the window with this scene's camera (no avatar yet)
+        iren = self._plotter.iren
+        if iren is not None and iren.interactor is not None:
+            iren.process_events()
+            # The X interactor turns the window manager's WM_DELETE_WINDOW (and the q/e keys)
+            # into TerminateApp, which only sets Done: the window is still there.
+            done = bool(iren.interactor.GetDone())
+        else:
+            done = True
+        if done or self._plotter.render_window is None:
+            self._closed_by_user = True
+            self._plotter.close()
+            return False
+        return True
+
+    def spin_once(self, return_image: bool = False):
+        """Render, then process window events once: call it from a node timer.
+
+        Returns
+        -------
+        alive : bool
+            False once the user has closed the window (always True off-screen); with
+            ``return_image=True``, ``(alive, image)`` where ``image`` is as from `render`.
+        """
+        img = self.render(return_image=return_image)
+        alive = self.process_events()
+        return (alive, img) if return_image else alive
 
     def close(self) -> None:
-        """Release the window and GPU resources."""
-        self._plotter.close()
+        """Release the window and GPU resources (idempotent)."""
+        if not getattr(self._plotter, "_closed", False):
+            self._plotter.close()
 
     def __enter__(self):
         return self

@@ -12,7 +12,31 @@ import numpy as np
 from . import geometry as geo
 from .scene import AvatarScene
 
-__all__ = ["VideoWriter", "render_sequence"]
+__all__ = ["VideoWriter", "fit_frame", "render_sequence"]
+
+
+def fit_frame(frame: np.ndarray, height: int, width: int) -> np.ndarray:
+    """Resample an image to (height, width) by nearest neighbour, the whole picture kept.
+
+    For a window the user has resized while a video of fixed size is written.
+
+    Parameters
+    ----------
+    frame : ndarray of shape (h, w, channels)
+    height, width : int
+        Output size, pixels.
+
+    Returns
+    -------
+    ndarray of shape (height, width, channels), the input itself if already that size.
+    """
+    frame = np.asarray(frame)
+    h, w = frame.shape[:2]
+    if (h, w) == (height, width):
+        return frame
+    rows = np.minimum((np.arange(height) + 0.5) * h / height, h - 1).astype(np.intp)
+    cols = np.minimum((np.arange(width) + 0.5) * w / width, w - 1).astype(np.intp)
+    return np.ascontiguousarray(frame[rows[:, None], cols[None, :]])
 
 
 class VideoWriter:

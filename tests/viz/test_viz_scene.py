@@ -213,3 +213,30 @@ def test_camera_stays_put_when_not_following(stick):
     assert x1 - x0 > 5.0  # the avatar moves on screen; the camera did not follow
     assert abs(h1 - h0) <= 2
     assert x0 == pytest.approx(W / 2, abs=W / 8)  # framed at its first pose
+
+
+@pytest.mark.parametrize("env, display, expected", [
+    ("1", ":0", True), ("true", ":0", True), ("0", None, False), ("no", None, False),
+    (None, None, True), (None, ":5", False),
+])
+def test_off_screen_default_follows_the_environment(monkeypatch, env, display, expected):
+    import sys
+
+    from sparsemocap.viz import OFF_SCREEN_ENV, default_off_screen
+
+    if display is None and not sys.platform.startswith("linux"):
+        pytest.skip("only Linux decides by DISPLAY")
+    for k, v in ((OFF_SCREEN_ENV, env), ("DISPLAY", display), ("WAYLAND_DISPLAY", None)):
+        if v is None:
+            monkeypatch.delenv(k, raising=False)
+        else:
+            monkeypatch.setenv(k, v)
+    assert default_off_screen() is expected
+
+
+def test_off_screen_environment_value_is_checked(monkeypatch):
+    from sparsemocap.viz import OFF_SCREEN_ENV, default_off_screen
+
+    monkeypatch.setenv(OFF_SCREEN_ENV, "maybe")
+    with pytest.raises(ValueError, match="SPARSEMOCAP_OFF_SCREEN must be 1, 0, true or false. Got 'maybe'"):
+        default_off_screen()

@@ -66,3 +66,19 @@ def test_render_sequence_checks_its_inputs(tmp_path, stick):
         render_sequence({"ours": pose[None]}, {"truth": parents}, 60, tmp_path / "x.mp4", progress=False)
     with pytest.raises(ValueError, match="'png_frame' must be in"):
         render_sequence({"ours": pose[None]}, parents, 60, tmp_path / "x.mp4", png_frame=3, progress=False)
+
+
+def test_fit_frame_keeps_the_whole_picture():
+    from sparsemocap.viz import fit_frame
+
+    # a 4x6 image of four coloured quadrants, doubled (8x12) and halved (2x3): each output
+    # pixel takes the input pixel under its centre, so quadrants stay quadrants
+    img = np.zeros((4, 6, 3), np.uint8)
+    img[:2, :3], img[:2, 3:], img[2:, :3], img[2:, 3:] = (255, 0, 0), (0, 255, 0), (0, 0, 255), (255, 255, 255)
+    big = fit_frame(img, 8, 12)
+    np.testing.assert_array_equal(big, img.repeat(2, axis=0).repeat(2, axis=1))
+    small = fit_frame(img, 2, 3)
+    assert small.shape == (2, 3, 3)
+    np.testing.assert_array_equal(small[0, 0], (255, 0, 0))
+    np.testing.assert_array_equal(small[1, 2], (255, 255, 255))
+    assert fit_frame(img, 4, 6) is img  # already that size: untouched
