@@ -1,4 +1,5 @@
-"""The ``demo`` verb: train (or reuse) the models, run ``compare.yaml`` headless on a held-out trial, write MP4 + PNG.
+"""The ``demo`` verb: train (or reuse) the models, run ``compare.yaml`` on a held-out trial, write MP4 + PNG
+(and show the window where there is a display).
 
 ``sparsemocap demo [--out DIR] [--trial ID] [--train ID ...]``
 
@@ -25,8 +26,9 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "demo", help="train on CMU walking, run the live comparison graph on a held-out trial, write MP4 + PNG",
         description="Train (or reuse a cached) model and the four baselines on the shared CMU data, run "
-                    "compare.yaml headless on a held-out trial (truth + ours + KNN, PCA, LDA, polynomial) and "
-                    "write DIR/compare.mp4 and DIR/compare.png.")
+                    "compare.yaml on a held-out trial (truth + ours + KNN, PCA, LDA, polynomial) and "
+                    "write DIR/compare.mp4 and DIR/compare.png; where there is a display (DISPLAY set) the "
+                    "visualiser also shows its window (SPARSEMOCAP_OFF_SCREEN=1 forces off-screen).")
     p.add_argument("--out", default="demo_out", metavar="DIR", help="output folder (default ./demo_out)")
     p.add_argument("--trial", default="02_02", metavar="ID", help="held-out test trial (default 02_02, walking)")
     p.add_argument("--train", nargs="+", default=["02_01"], metavar="ID",
