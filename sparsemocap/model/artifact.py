@@ -2,7 +2,7 @@
 
 Layout::
 
-    meta.json          {"format": "sparsemocap-model", "version": 2, "model": <tree>,
+    meta.json          {"format": "sparsemocap-model", "version": 3, "model": <tree>,
                         "provenance": {...}, "created": "...", "library": "..."}
     arrays/<key>.npy   every array of the tree, loaded with allow_pickle=False
 
@@ -15,7 +15,11 @@ Versions: 2 adds :class:`~sparsemocap.model.category.FeatureCategoryVote` and
 the ``"feature"`` emission's state (``ClipHMM.templates_``, ``sigma_``,
 ``feature_means_``); a version-1 file holds a subset of that and still loads
 (parameters it lacks take their defaults). Older code refuses a version-2 file
-by its version instead of failing on an unknown class.
+by its version instead of failing on an unknown class. 3 adds the parameters
+``playback`` (ours and the KNN/PCA/LDA baselines) and ``category_source="filter"``
+with ``category_dwell``, ``category_scale`` and ``category_confidence``; version-1
+and -2 files load with their defaults (clip playback, no filter), and code that
+predates them refuses a version-3 file by its version.
 """
 
 from __future__ import annotations
@@ -35,8 +39,8 @@ from .clips import Clips
 __all__ = ["save_model", "load_model", "ArtifactError", "FORMAT", "VERSION"]
 
 FORMAT = "sparsemocap-model"
-VERSION = 2
-READABLE_VERSIONS = (1, 2)
+VERSION = 3
+READABLE_VERSIONS = (1, 2, 3)
 
 _REGISTRY = {
     cls.__name__: cls
@@ -168,7 +172,8 @@ def read_meta(path) -> dict:
     if meta.get("format") != FORMAT:
         raise ArtifactError(f"{path}: format {meta.get('format')!r}, expected {FORMAT!r}")
     if meta.get("version") not in READABLE_VERSIONS:
-        expected = " or ".join(str(v) for v in READABLE_VERSIONS)
+        *older, newest = (str(v) for v in READABLE_VERSIONS)
+        expected = f"{', '.join(older)} or {newest}" if older else newest
         raise ArtifactError(f"{path}: model format version {meta.get('version')!r}, expected {expected} "
                             "(retrain or convert the model)")
     for key in ("model", "provenance"):

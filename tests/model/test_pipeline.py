@@ -99,7 +99,7 @@ def test_artifact_refuses_bad_files(tmp_path, takes):
     good = save_model(tmp_path / "good.smc", KNNBaseline().fit(takes))
     old = tmp_path / "old.smc"
     _rewrite(good, old, edit_meta=lambda m: m.update(version=0))
-    with pytest.raises(ArtifactError, match="version 0, expected 1 or 2"):
+    with pytest.raises(ArtifactError, match="version 0, expected 1, 2 or 3"):
         load_model(old)
     missing = tmp_path / "missing.smc"
     _rewrite(good, missing, drop="arrays/model.X_.npy")
