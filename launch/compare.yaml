@@ -9,6 +9,7 @@ launch:
 - arg: {name: png_at_s, default: "-1.0", description: "stream time of the PNG (<0: last frame)"}
 - arg: {name: yaw, default: "0.0", description: "scene yaw, rad"}
 - arg: {name: exit_idle_s, default: "0.0", description: "the visualiser exits after this long without poses (0: never)"}
+- arg: {name: compose, default: "false", description: "the decoding chain in one process (true) or one process per node"}
 - include:
     file: "$(dirname)/sim.yaml"
     arg:
@@ -24,3 +25,4 @@ launch:
     - {name: png_at_s, value: "$(var png_at_s)"}
     - {name: yaw, value: "$(var yaw)"}
     - {name: exit_idle_s, value: "$(var exit_idle_s)"}
+    - {name: compose, value: "$(var compose)"}

@@ -3,6 +3,7 @@
 # and optionally the four baseline decoders (window -> <method>/pose).
 #   sparsemocap launch decode.yaml models:=DIR   (DIR holds ours.smc, knn.smc, pca.smc, lda.smc, polynomial.smc)
 #   or, with the one file of `sparsemocap train`: model:=m.smc knn_model:=m.smc pca_model:=m.smc ...
+#   [compose:=true]: the three decoding nodes in one process
 launch:
 - arg: {name: models, default: "$(env SPARSEMOCAP_MODELS models)", description: "folder of the model artifacts"}
 - arg: {name: model, default: "$(var models)/ours.smc", description: "our model artifact (or a `sparsemocap train` methods file)"}
@@ -12,15 +13,21 @@ launch:
 - arg: {name: polynomial_model, default: "$(var models)/polynomial.smc", description: "polynomial artifact (or the methods file)"}
 - arg: {name: baselines, default: "false", description: "also run the KNN, PCA, LDA and polynomial decoders"}
 - arg: {name: respawn, default: "true", description: "restart a decoding node that dies"}
-- node:
-    {pkg: sparsemocap, exec: feature_extractor, name: feature_extractor, respawn: $(var respawn), respawn_delay: 0.5,
-     param: [{from: "$(find-config feature_extractor.yaml)"}, {name: model, value: "$(var model)"}]}
-- node:
-    {pkg: sparsemocap, exec: hmm_decoder, name: hmm_decoder, respawn: $(var respawn), respawn_delay: 0.5,
-     param: [{name: model, value: "$(var model)"}]}
-- node:
-    {pkg: sparsemocap, exec: blender, name: blender, respawn: $(var respawn), respawn_delay: 0.5,
-     param: [{name: model, value: "$(var model)"}]}
+- arg: {name: compose, default: "false", description: "feature_extractor, hmm_decoder and blender in one process (container 'decoding', intra-process delivery) instead of three"}
+# compose:=false runs each node as its own process (the design's independent processes, the
+# default); true loads all three into one container, which the supervisor respawns as a whole.
+- arg: {name: decode_prefix, default: "", description: "command the decoding process(es) run through, e.g. 'chrt -f 10' (real-time priority, where permitted)"}
+- container:
+    name: decoding
+    compose: $(var compose)
+    launch-prefix: "$(var decode_prefix)"
+    respawn: $(var respawn)
+    respawn_delay: 0.5
+    composable_node:
+    - {pkg: sparsemocap, exec: feature_extractor, name: feature_extractor,
+       param: [{from: "$(find-config feature_extractor.yaml)"}, {name: model, value: "$(var model)"}]}
+    - {pkg: sparsemocap, exec: hmm_decoder, name: hmm_decoder, param: [{name: model, value: "$(var model)"}]}
+    - {pkg: sparsemocap, exec: blender, name: blender, param: [{name: model, value: "$(var model)"}]}
 - group:
   - node: {pkg: sparsemocap, exec: baseline_decoder, name: knn_decoder, respawn: $(var respawn), if: $(var baselines),
            param: [{name: method, value: knn}, {name: model, value: "$(var knn_model)"}]}

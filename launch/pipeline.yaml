@@ -3,12 +3,15 @@
 launch:
 - arg: {name: models, default: "$(env SPARSEMOCAP_MODELS models)", description: "folder of the model artifacts"}
 - arg: {name: baselines, default: "false", description: "also run the four baseline decoders"}
+- arg: {name: compose, default: "false", description: "the decoding chain in one process (true) or one process per node"}
+- arg: {name: decode_prefix, default: "", description: "command the decoding process(es) run through, e.g. 'chrt -f 10'"}
 - arg: {name: viz, default: "true", description: "start a visualiser"}
 - arg: {name: video, default: "", description: "visualiser MP4 output ('' = none)"}
 - include: {file: "$(dirname)/source_hardware.yaml"}
 - include:
     file: "$(dirname)/decode.yaml"
-    arg: [{name: models, value: "$(var models)"}, {name: baselines, value: "$(var baselines)"}]
+    arg: [{name: models, value: "$(var models)"}, {name: baselines, value: "$(var baselines)"}, {name: compose, value: "$(var compose)"},
+          {name: decode_prefix, value: "$(var decode_prefix)"}]
 - node:
     {pkg: sparsemocap, exec: visualiser, name: visualiser, if: $(var viz),
      param: [{name: topics, value: "[pose]"}, {name: video, value: "$(var video)"}, {name: sync, value: latest}]}

@@ -9,12 +9,13 @@ launch:
 - arg: {name: lockstep, default: "false", description: "each message processed by the graph before the next"}
 - arg: {name: models, default: "$(env SPARSEMOCAP_MODELS models)", description: "folder of the model artifacts"}
 - arg: {name: baselines, default: "false", description: "also run the four baseline decoders"}
+- arg: {name: compose, default: "false", description: "the decoding chain in one process (true) or one process per node"}
 - arg: {name: viz, default: "true", description: "start a visualiser"}
 - arg: {name: player, default: "true", description: "start the player (false: play from another terminal once the graph is up)"}
 - arg: {name: video, default: "", description: "visualiser MP4 output ('' = none)"}
 - include:
     file: "$(dirname)/decode.yaml"
-    arg: [{name: models, value: "$(var models)"}, {name: baselines, value: "$(var baselines)"}]
+    arg: [{name: models, value: "$(var models)"}, {name: baselines, value: "$(var baselines)"}, {name: compose, value: "$(var compose)"}]
 - group:
     if: $(var player)
     launch:

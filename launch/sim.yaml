@@ -1,5 +1,5 @@
 # Virtual sensors driven by a CMU trial -> the live graph -> visualiser.
-#   sparsemocap launch sim.yaml trial:=02_02 models:=DIR [source:=virtual_wiimote] [truth:=true] [video:=out.mp4]
+#   sparsemocap launch sim.yaml trial:=02_02 models:=DIR [source:=virtual_wiimote] [truth:=true] [video:=out.mp4] [compose:=true]
 # source: sim_imu (calibrated samples straight from the trial, fast) or virtual_wiimote
 # (sensors.yaml: virtual HID remotes -> driver -> calibrator). Only this include differs.
 launch:
@@ -11,6 +11,8 @@ launch:
 - arg: {name: wait_for_topics, default: "[observation, paths]", description: "the source starts once these topics have subscribers"}
 - arg: {name: models, default: "$(env SPARSEMOCAP_MODELS models)", description: "folder of the model artifacts"}
 - arg: {name: baselines, default: "false", description: "also run the four baseline decoders"}
+- arg: {name: compose, default: "false", description: "the decoding chain in one process (true) or one process per node"}
+- arg: {name: decode_prefix, default: "", description: "command the decoding process(es) run through, e.g. 'chrt -f 10'"}
 - arg: {name: truth, default: "true", description: "publish the trial as truth/pose"}
 - arg: {name: truth_offset_s, default: "0.0", description: "sources without sim/start: trial start after the first sample (virtual_wiimote: its rest_s, 3.0)"}
 - arg: {name: viz, default: "true", description: "start a visualiser"}
@@ -27,7 +29,8 @@ launch:
     - {name: wait_for_topics, value: "$(var wait_for_topics)"}
 - include:
     file: "$(dirname)/decode.yaml"
-    arg: [{name: models, value: "$(var models)"}, {name: baselines, value: "$(var baselines)"}]
+    arg: [{name: models, value: "$(var models)"}, {name: baselines, value: "$(var baselines)"}, {name: compose, value: "$(var compose)"},
+          {name: decode_prefix, value: "$(var decode_prefix)"}]
 - node:
     pkg: sparsemocap
     exec: ground_truth

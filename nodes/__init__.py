@@ -19,4 +19,6 @@ EXECUTABLES: dict[str, str] = {
     "ground_truth": "sparsemocap.nodes.ground_truth:GroundTruth",
     "visualiser": "sparsemocap.nodes.visualiser:Visualiser",
     "collector": "sparsemocap.nodes.collector:Collector",
+    # several of the above in one process (``container:`` in a launch file; sparsemocap.graph.container)
+    "component_container": "sparsemocap.graph.container:ComponentContainer",
 }

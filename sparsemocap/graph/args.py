@@ -42,6 +42,10 @@ class NodeOptions:
         gets ``"02_02"`` rather than what YAML makes of it (the int 130).
     params_files : list of str
         Parameter files, later ones winning.
+    intra_process : sparsemocap.graph.node.IntraProcess or None
+        The table shared by the nodes of one container (set by
+        :class:`~sparsemocap.graph.container.ComponentContainer`): messages between them are
+        handed over as objects. None: every message goes through the sockets.
     """
 
     graph: str | None = None
@@ -51,6 +55,7 @@ class NodeOptions:
     parameter_overrides: dict[str, Any] = field(default_factory=dict)
     parameter_texts: dict[str, str] = field(default_factory=dict)
     params_files: list[str] = field(default_factory=list)
+    intra_process: Any = None
 
     @classmethod
     def from_args(cls, argv: list[str]) -> "NodeOptions":

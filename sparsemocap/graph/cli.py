@@ -65,6 +65,10 @@ def run_node(name: str, argv: list[str]) -> int:
     _sigterm_as_interrupt()
     node = None
     try:
+        from sparsemocap.graph.container import CONTAINER_EXECUTABLE
+
+        if name == CONTAINER_EXECUTABLE:
+            return _run_container(argv)
         options = parse_ros_args(argv)
         cls = load_executable(name)
         node = cls(options=options)
@@ -88,6 +92,26 @@ def run_node(name: str, argv: list[str]) -> int:
                 n.destroy_node()
             except Exception:
                 pass
+
+
+def _run_container(argv: list[str]) -> int:
+    """``run component_container``: load every ``--node`` into one container and spin it.
+
+    A node's configuration error stops the whole container before it spins (exit 78, as a
+    single node's would); the caller's ``finally`` destroys the nodes already built.
+    """
+    from sparsemocap.graph.container import ComponentContainer, parse_container_args, resolve_node_class
+    from sparsemocap.graph.names import ConfigurationError
+
+    own, specs = parse_container_args(argv)
+    if not specs:
+        raise ConfigurationError("component_container: no nodes to load (give --node EXEC [--ros-args ...] per node)")
+    container = ComponentContainer(own.node_name or "component_container", graph=own.graph)
+    for exe, opts in specs:
+        node = container.load_node(resolve_node_class(exe), opts)
+        node.check_parameters()
+    container.spin()
+    return 0
 
 
 def _cmd_run(args) -> int:

@@ -18,6 +18,30 @@ A launch file holds one ``launch:`` list of one-key entities::
                remap: [{from: raw, to: /left_wrist/raw}], if: "$(var use_x)", output: screen}
     - executable: {cmd: "python -c 'print(1)'", name: one_shot}
     - executable: {cmd: [sparsemocap, bag, record, -a]}   # `sparsemocap` = this installation's command
+    - container:                                          # several nodes in one process
+        name: decoding
+        respawn: true
+        compose: "$(var compose)"
+        composable_node:
+        - {pkg: sparsemocap, exec: feature_extractor, param: [{name: model, value: m.smc}]}
+        - {pkg: sparsemocap, exec: hmm_decoder, namespace: a, remap: [{from: observation, to: /observation}]}
+
+Containers mirror ROS 2's ``ComposableNodeContainer`` (launch_ros' ``node_container`` with
+its ``composable_node`` list): the ``container`` entity is one process
+(``sparsemocap run component_container``, :mod:`sparsemocap.graph.container`) that loads each
+``composable_node`` -- keys ``pkg``, ``exec``, ``name``, ``namespace``, ``param``, ``remap``,
+``if``, ``unless``, read exactly as a ``node``'s -- under one executor with intra-process
+delivery. The container's own keys: ``name`` (default ``component_container``),
+``namespace`` (of its label only; the nodes' namespaces come from their entries and the
+enclosing groups, as in ROS 2), ``respawn``, ``respawn_delay``, ``required``, ``output``,
+``env``, and ``compose`` (default true; ``false`` runs each composable node as its own
+process with the container's respawn/required/output/env settings, so one launch argument
+switches a chain between one process and several without writing its nodes twice). The
+supervisor respawns a dead container with all its nodes. ``launch-prefix`` (on ``node``,
+``executable`` and ``container``, as ROS 2's) runs the process through another command, e.g.
+``launch-prefix: "chrt -f 10"`` for real-time scheduling of every thread. Only executables of
+``sparsemocap.nodes.EXECUTABLES`` (node classes) can be composed, and not those that drive
+their own loop (``sim_imu``): the container refuses those at start-up (exit 78).
 
 Substitutions: ``$(var NAME)``, ``$(env NAME)``, ``$(env NAME DEFAULT)``, ``$(dirname)``,
 ``$(filename)``, ``$(find-config NAME)``, ``$(find-launch NAME)``; they nest
@@ -125,7 +149,7 @@ class ProcessAction:
 
     Attributes
     ----------
-    kind : {'node', 'executable'}
+    kind : {'node', 'executable', 'container'}
     label : str
         Name used to prefix its output lines and in reports (the node's fully qualified
         name without the leading slash, or the executable's ``name``).
@@ -146,6 +170,13 @@ class ProcessAction:
         Extra environment variables for this process.
     where : str
         ``file:line:col`` of the entity.
+    nodes : list of ProcessAction
+        Container only: its composable nodes (kind ``'node'``, empty ``program``), in load order.
+    component : str
+        Composable node only: what the container loads (an executable name or ``module:Class``).
+    prefix : list of str
+        ``launch-prefix``: a command the process is run through (``chrt -f 10``, ``nice -n 5``);
+        ignored for a container's nodes (the container's own applies to all of them).
     """
 
     kind: str
@@ -162,27 +193,41 @@ class ProcessAction:
     output: str = "screen"
     env: dict[str, str] = field(default_factory=dict)
     where: str = ""
+    nodes: list["ProcessAction"] = field(default_factory=list)
+    component: str = ""
+    prefix: list[str] = field(default_factory=list)
 
     @property
     def fqn(self) -> str:
         """Fully qualified node name (``/left_wrist/calibrator``); the label for executables."""
-        if self.kind != "node":
+        if self.kind == "executable":
             return self.label
         return (self.namespace.rstrip("/") + "/" + self.node_name) if self.namespace != "/" else "/" + self.node_name
 
     def command(self, params_file: str | os.PathLike | None = None) -> list[str]:
-        """The full command line; ``params_file`` is the generated ROS 2 parameter file."""
-        if self.kind != "node":
-            return list(self.program)
-        argv = list(self.program) + ["--ros-args", "-r", f"__node:={self.node_name}", "-r", f"__ns:={self.namespace}"]
+        """The full command line (after the ``launch-prefix``); ``params_file`` is the generated ROS 2 parameter file."""
+        if self.kind == "executable":
+            return [*self.prefix, *self.program]
+        argv = [*self.prefix, *self.program, *self._ros_args(params_file)]
+        for n in self.nodes:  # a container: one --node block per composable node, all sharing the file
+            argv += ["--node", n.component, *n._ros_args(params_file)]
+        return argv
+
+    def _ros_args(self, params_file) -> list[str]:
+        argv = ["--ros-args", "-r", f"__node:={self.node_name}", "-r", f"__ns:={self.namespace}"]
         for src, dst in self.remaps:
             argv += ["-r", f"{src}:={dst}"]
-        if params_file is not None:
+        if params_file is not None and self.kind == "node":
             argv += ["--params-file", os.fspath(params_file)]
         return argv
 
     def params_document(self) -> dict[str, Any]:
-        """The parameters in ROS 2 layout keyed by the fully qualified name."""
+        """The parameters in ROS 2 layout keyed by the fully qualified name (a container's: every node's)."""
+        if self.kind == "container":
+            doc: dict[str, Any] = {}
+            for n in self.nodes:
+                doc.update(n.params_document())
+            return doc
         return ros_parameters_layout(self.fqn, self.params)
 
 
@@ -303,8 +348,8 @@ class _Entity:
         name = self.items.get("name")
         if isinstance(name, ScalarNode):
             self.label = f"{tag} {name.value!r}"
-        elif tag == "node" and isinstance(self.items.get("exec"), ScalarNode):
-            self.label = f"node {self.items['exec'].value!r}"
+        elif tag in ("node", "composable_node") and isinstance(self.items.get("exec"), ScalarNode):
+            self.label = f"{tag} {self.items['exec'].value!r}"
         for knode, _ in node.value:
             if knode.value not in allowed:
                 raise _where(knode, ctx).error(
@@ -638,7 +683,13 @@ def _common(ent: _Entity) -> dict[str, Any]:
     for e in ent.mappings("env"):
         rec = _record(e, ent.ctx, f"{ent.label}: env", ("name", "value"), ("name", "value"))
         env[_scalar(rec["name"], ent.ctx, "env name")] = _scalar(rec["value"], ent.ctx, "env value")
+    text = ent.string("launch-prefix", "")
+    try:
+        prefix = shlex.split(text)
+    except ValueError as exc:
+        raise _where(ent.items["launch-prefix"], ent.ctx).error(f"{ent.label}: cannot split launch-prefix {text!r}: {exc}") from None
     return dict(
+        prefix=prefix,
         respawn=ent.boolean("respawn", False),
         respawn_delay=ent.number("respawn_delay", 0.0),
         required=ent.boolean("required", False),
@@ -648,11 +699,16 @@ def _common(ent: _Entity) -> dict[str, Any]:
     )
 
 
-_COMMON_KEYS = ("respawn", "respawn_delay", "required", "output", "env")
+_COMMON_KEYS = ("respawn", "respawn_delay", "required", "output", "env", "launch-prefix")
 
 
 @_handler("node", "pkg", "exec", "name", "namespace", "param", "remap", *_COMMON_KEYS)
 def _node(ent: _Entity, ctx: _Context) -> None:
+    _add(_node_action(ent, ctx, _common(ent)), ent, ctx)
+
+
+def _node_action(ent: _Entity, ctx: _Context, common: dict[str, Any], composable: bool = False) -> ProcessAction:
+    """The process action of a ``node`` entity (or, ``composable``, of a container's node)."""
     pkg = ent.string("pkg", "sparsemocap")
     if pkg != "sparsemocap":
         raise _where(ent.items["pkg"], ctx).error(f"{ent.label}: pkg must be 'sparsemocap'; got {pkg!r} (use 'executable: {{cmd: ...}}' for other programs)")
@@ -663,6 +719,20 @@ def _node(ent: _Entity, ctx: _Context) -> None:
             f"{ent.label}: unknown executable {exe!r} (known: {', '.join(sorted(known)) or 'none registered in sparsemocap.nodes.EXECUTABLES'})")
     prog = known[exe]
     program = [sys.executable, "-m", "sparsemocap", "run", exe] if isinstance(prog, str) else list(prog)
+    component = ""
+    if exe == "component_container" and not composable:
+        raise _where(ent.items["exec"], ctx).error(
+            f"{ent.label}: a component container is written as a 'container:' entity with a 'composable_node:' list")
+    if composable:
+        if isinstance(prog, str):
+            component = prog  # module:Class
+        elif list(prog[-2:]) == ["run", exe] and exe != "component_container":
+            component = exe  # one of sparsemocap.nodes.EXECUTABLES
+        else:
+            raise _where(ent.items["exec"], ctx).error(
+                f"{ent.label}: executable {exe!r} is a script ({shlex.join(prog)}), not a node class of "
+                "sparsemocap.nodes.EXECUTABLES; it cannot be loaded into a container")
+        program = []
     name = ent.string("name", exe)
     if not _NAME_RE.match(name):
         raise _where(ent.items["name"], ctx).error(f"{ent.label}: bad node name {name!r} (letters, digits, '_', not starting with a digit)")
@@ -670,9 +740,10 @@ def _node(ent: _Entity, ctx: _Context) -> None:
     if ns:
         _check_namespace(ns, _where(ent.items["namespace"], ctx), ent.label)
     action = ProcessAction(kind="node", label="", program=program, exec_name=exe, node_name=name,
-                           namespace=_join_ns(ctx.namespace, ns), **_common(ent))
+                           namespace=_join_ns(ctx.namespace, ns), component=component,
+                           **dict(common, where=str(ent.where)))
     action.label = action.fqn.lstrip("/")
-    ent.label = f"node {action.fqn!r}"
+    ent.label = f"{ent.tag} {action.fqn!r}"
     for p in ent.mappings("param"):
         keys = {k.value for k, _ in p.value}
         if "from" in keys:
@@ -702,7 +773,65 @@ def _node(ent: _Entity, ctx: _Context) -> None:
     for r in ent.mappings("remap"):
         rec = _record(r, ctx, f"{ent.label}: remap", ("from", "to"), ("from", "to"))
         action.remaps.append((_scalar(rec["from"], ctx, "remap from"), _scalar(rec["to"], ctx, "remap to")))
+    return action
+
+
+_COMPOSABLE_KEYS = ("pkg", "exec", "name", "namespace", "param", "remap", "if", "unless")
+
+
+@_handler("container", "name", "namespace", "compose", "composable_node", *_COMMON_KEYS)
+def _container(ent: _Entity, ctx: _Context) -> None:
+    name = ent.string("name", "component_container")
+    if not _NAME_RE.match(name):
+        raise _where(ent.items["name"], ctx).error(f"{ent.label}: bad container name {name!r} (letters, digits, '_', not starting with a digit)")
+    ns = ent.string("namespace", "")
+    if ns:
+        _check_namespace(ns, _where(ent.items["namespace"], ctx), ent.label)
+    compose = ent.boolean("compose", True)
+    common = _common(ent)
+    seq = ent.items.get("composable_node")
+    if seq is None:
+        raise ent.where.error(f"{ent.label}: missing required key 'composable_node' (a list of node entries "
+                              "like {pkg: sparsemocap, exec: hmm_decoder, name: ...})")
+    if not isinstance(seq, SequenceNode) or not all(isinstance(n, MappingNode) for n in seq.value):
+        raise _where(seq, ctx).error(f"{ent.label}: 'composable_node' must be a list of node entries like "
+                                     "{pkg: sparsemocap, exec: hmm_decoder}; got a " + _kind(seq)
+                                     + ("" if not isinstance(seq, SequenceNode) else " with other items"))
+    nodes = []
+    for item in seq.value:
+        sub = _Entity("composable_node", item, ctx, _COMPOSABLE_KEYS)
+        if sub.condition():
+            nodes.append((_node_action(sub, ctx, common, composable=True), sub))
+    if not compose:  # each node its own process, under the container's settings
+        for action, sub in nodes:
+            action.program = _program_of(ctx.shared.executables, action.exec_name)
+            action.component = ""
+            action.label = action.fqn.lstrip("/")
+            _add(action, sub, ctx)
+        return
+    if not nodes:
+        return  # every node switched off by its condition: no empty process
+    known = ctx.shared.executables.get("component_container")
+    program = list(known) if isinstance(known, (list, tuple)) else \
+        [sys.executable, "-m", "sparsemocap", "run", "component_container"]
+    action = ProcessAction(kind="container", label="", program=program, exec_name="component_container",
+                           node_name=name, namespace=_join_ns(ctx.namespace, ns), **common)
+    action.label = action.fqn.lstrip("/")
+    ent.label = f"container {action.fqn!r}"
+    for node, sub in nodes:
+        node.label = node.fqn.lstrip("/")
+        first = ctx.shared.fqns.get(node.label)
+        if first is not None:
+            raise sub.where.error(f"{sub.label}: a process named {node.label!r} is already launched at {first}")
+        ctx.shared.fqns[node.label] = str(sub.where)
+        action.nodes.append(node)
     _add(action, ent, ctx)
+
+
+def _program_of(executables: Mapping[str, Sequence[str] | str], exe: str) -> list[str]:
+    """The argv (before ``--ros-args``) that runs executable ``exe`` as its own process."""
+    prog = executables[exe]
+    return [sys.executable, "-m", "sparsemocap", "run", exe] if isinstance(prog, str) else list(prog)
 
 
 @_handler("executable", "cmd", "name", *_COMMON_KEYS)

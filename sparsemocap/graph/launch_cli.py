@@ -56,7 +56,10 @@ def format_plan(plan) -> str:
         lines.append("# arguments: " + ", ".join(f"{k}:={v}" for k, v in plan.arguments.items()))
     for a in plan.processes:
         lines.append("")
-        if a.kind == "node":
+        if a.kind == "container":
+            lines.append(f"{a.fqn}  (container of {', '.join(n.fqn for n in a.nodes)}, {a.where})")
+            lines.append("  cmd: " + shlex.join(a.command("<params-file>")))
+        elif a.kind == "node":
             lines.append(f"{a.fqn}  (node {a.exec_name!r}, {a.where})")
             lines.append("  cmd: " + shlex.join(a.command("<params-file>")))
         else:
@@ -72,7 +75,7 @@ def format_plan(plan) -> str:
             lines.append("  remap: " + ", ".join(f"{s}:={d}" for s, d in a.remaps))
         if a.env:
             lines.append("  env: " + ", ".join(f"{k}={v}" for k, v in a.env.items()))
-        if a.kind == "node":
+        if a.kind != "executable":
             text = yaml.safe_dump(a.params_document(), sort_keys=False, default_flow_style=False).rstrip()
             lines.append("  params file:")
             lines.extend("    " + line for line in text.splitlines())

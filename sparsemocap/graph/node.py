@@ -18,6 +18,15 @@ reports them; and, once the node publishes, one XPUB bound to its own data endpo
 :mod:`sparsemocap.graph.transport`). All closed with linger 0 by :meth:`destroy_node`, which
 also removes the node's IPC file.
 
+Intra-process delivery: nodes built with ``NodeOptions(intra_process=domain)`` (the nodes of one
+:class:`~sparsemocap.graph.container.ComponentContainer`) share an :class:`IntraProcess` table of
+their typed subscriptions. A message one of them publishes is put, as the object itself, into
+the queue of each such subscription of its topic (depth and order as for received messages),
+and still goes out on the socket for everyone else; the socket copy that reaches a sibling is
+dropped by the sequence-number check every subscription already makes. So the object is
+shared: a publisher must not change a message after publishing it, nor a callback the
+message it is given.
+
 Timing of discovery (what a caller can rely on): ``create_subscription`` returns once every
 publisher known to the registry (and the proxy) has installed the subscription;
 ``create_publisher`` returns once every node then subscribed to the topic has connected
@@ -56,7 +65,7 @@ from sparsemocap.graph.transport import (ACK_PREFIX, FLAG_BARRIER, HEADER, HELLO
 # A plain int: pyzmq rebuilds IntFlag values per call, which costs more than a small recv.
 _NOBLOCK = int(zmq.NOBLOCK)
 
-__all__ = ["Node", "NodeOptions", "Publisher", "Subscription", "Timer", "GraphError", "DaemonNotRunning",
+__all__ = ["Node", "NodeOptions", "Publisher", "Subscription", "Timer", "IntraProcess", "GraphError", "DaemonNotRunning",
            "TypeMismatchError", "ConfigurationError", "ParameterError", "InvalidNameError"]
 
 REQUEST_TIMEOUT_S = 5.0
@@ -95,6 +104,52 @@ def _with_topic(exc: Exception, topic: str) -> Exception:
     except Exception:
         exc.add_note(f"while publishing on topic '{topic}'")
         return exc
+
+
+class IntraProcess:
+    """The typed subscriptions of the nodes of one process that deliver to each other directly.
+
+    Attributes
+    ----------
+    subs : dict of bytes to list of Subscription
+        Per topic (encoded absolute name), in creation order.
+    delivered : int
+        Messages handed over as objects (one per subscription reached).
+    """
+
+    def __init__(self):
+        self.subs: dict[bytes, list[Subscription]] = {}
+        self.delivered = 0
+
+    def add(self, sub: "Subscription") -> None:
+        if sub.raw or sub.topic is None:
+            return  # raw subscriptions want the bytes: they keep receiving them from the socket
+        self.subs.setdefault(sub.topic.encode(), []).append(sub)
+
+    def remove(self, sub: "Subscription") -> None:
+        lst = self.subs.get(sub.topic.encode()) if sub.topic else None
+        if lst and sub in lst:
+            lst.remove(sub)
+            if not lst:
+                del self.subs[sub.topic.encode()]
+
+    def offer(self, topic: bytes, pub_id: int, seq: int, msg) -> None:
+        """Queue ``msg`` for every subscription of ``topic`` of its exact class (others get the bytes)."""
+        cls = type(msg)
+        now = time.time_ns()
+        for s in self.subs.get(topic, ()):
+            if s.msg_class is not cls or s.node._closed:
+                continue
+            last = s._last
+            if seq <= last.get(pub_id, -1):
+                continue
+            last[pub_id] = seq  # the socket copy, arriving later, is then skipped as seen
+            s.received += 1
+            q = s.queue
+            if len(q) == q.maxlen:
+                s._overflow()
+            q.append((topic, pub_id, None, msg, now))  # frame None: ``start`` is the message itself
+            self.delivered += 1
 
 
 class Publisher:
@@ -142,9 +197,12 @@ class Publisher:
         except Exception as exc:
             raise _with_topic(exc, self.topic) from exc
         self.seq = seq
-        self.node._pub.send(frame)
+        node = self.node
+        node._pub.send(frame)
         if self._history is not None:
             self._history.append(frame)
+        if node._intra is not None and self._topic_b in node._intra.subs:
+            node._intra.offer(self._topic_b, self.pub_id, seq, msg)
 
     def publish_raw(self, data: bytes, stamp_ns: int | None = None) -> None:
         """Send already-serialized bytes (for players); ``stamp_ns`` defaults to now."""
@@ -259,6 +317,9 @@ class Subscription:
                 topic, pub_id, frame, start, _ = popleft()
             except IndexError:  # a callback destroyed or drained us
                 return i
+            if frame is None:  # delivered within the process: the object itself
+                callback(start)
+                continue
             try:
                 msg = decode(frame, start)
             except Exception as exc:  # any decoding failure of foreign bytes: drop, count, keep running
@@ -320,6 +381,7 @@ class Node:
         self._overrides = params_for_node(files, self._name, self._namespace)
         self._overrides.update(options.parameter_overrides)
         self._override_texts = dict(options.parameter_texts)
+        self._intra: IntraProcess | None = options.intra_process
         self._params: dict[str, Any] = {}
         self._param_descriptions: dict[str, str] = {}
         self._logger = logging.getLogger(self._fqn.lstrip("/").replace("/", ".") or "node")
@@ -788,6 +850,8 @@ class Node:
         else:
             self._by_topic.setdefault(sub.topic.encode(), []).append(sub)
         self._retarget()
+        if self._intra is not None:
+            self._intra.add(sub)
         try:
             peers = reply.get("peers") or {}
             self._connect_peers(peers)
@@ -837,6 +901,8 @@ class Node:
         prefix = b"" if sub.topic is None else sub.topic.encode() + SEP
         (self._all_subs if sub.topic is None else self._by_topic.get(sub.topic.encode(), [])).remove(sub)
         self._retarget()
+        if self._intra is not None:
+            self._intra.remove(sub)
         self._sub_refs[prefix] -= 1
         if self._sub_refs[prefix] == 0:
             self._sub.unsubscribe(prefix)
@@ -964,12 +1030,16 @@ class Node:
     def _serve(self, timeout_ms: int) -> None:
         """Wait up to ``timeout_ms`` for any socket and move what arrived (no callbacks run)."""
         for sock, _ in self._poller.poll(timeout_ms):
-            if sock is self._sub:
-                self._drain_sub()
-            elif sock is self._dealer:
-                self._drain_dealer()
-            else:
-                self._drain_xpub()
+            self._on_readable(sock)
+
+    def _on_readable(self, sock) -> None:
+        """Move what arrived on one of this node's sockets (no callbacks run)."""
+        if sock is self._sub:
+            self._drain_sub()
+        elif sock is self._dealer:
+            self._drain_dealer()
+        else:
+            self._drain_xpub()
 
     # -- timers and spinning -----------------------------------------------------------------
     def create_timer(self, period_s: float, callback: Callable[[], Any]) -> Timer:
@@ -982,19 +1052,14 @@ class Node:
         if timer in self._timers:
             self._timers.remove(timer)
 
-    def spin_once(self, timeout_s: float | None = None) -> None:
-        """Wait up to ``timeout_s`` (None: until something happens) and run what is due."""
-        now = time.monotonic()
+    def _next_due(self) -> float:
+        """Monotonic time of the next timer or heartbeat; ``-inf`` if messages are queued."""
         if any(s.queue for s in self._subs.values()):
-            wait = 0.0
-        else:
-            due = [t.next_due for t in self._timers if not t.cancelled] + [self._next_heartbeat]
-            wait = max(0.0, min(due) - now)
-            if timeout_s is not None:
-                wait = min(wait, timeout_s)
-        # round up: a sub-millisecond wait rounded down to poll(0) busy-spins until the timer is due
-        self._serve(math.ceil(wait * 1000))
-        now = time.monotonic()
+            return -math.inf
+        return min([t.next_due for t in self._timers if not t.cancelled] + [self._next_heartbeat])
+
+    def _run_timers(self, now: float) -> None:
+        """The heartbeat and every timer due at ``now`` (stops early once shut down)."""
         if now >= self._next_heartbeat:
             self._next_heartbeat = now + HEARTBEAT_S
             self._heartbeat()
@@ -1006,6 +1071,17 @@ class Node:
                 t.callback()
                 if self._shutdown:
                     return
+
+    def spin_once(self, timeout_s: float | None = None) -> None:
+        """Wait up to ``timeout_s`` (None: until something happens) and run what is due."""
+        wait = max(0.0, self._next_due() - time.monotonic())
+        if timeout_s is not None:
+            wait = min(wait, timeout_s)
+        # round up: a sub-millisecond wait rounded down to poll(0) busy-spins until the timer is due
+        self._serve(math.ceil(wait * 1000))
+        self._run_timers(time.monotonic())
+        if self._shutdown:
+            return
         self._process_queues()
         self._check_round()
 

@@ -12,6 +12,10 @@ after ``respawn_delay`` doubled at every death in a row, and given up after
 ``max_deaths`` deaths within ``death_window`` seconds). A node exiting with
 :data:`~sparsemocap.graph.launch.CONFIG_ERROR_EXIT` (78, a bad parameter) is never
 respawned. When nothing is left running or waiting to respawn, the launch ends.
+
+A ``container`` action is one process like any other: respawning it brings back all of
+its nodes (they register again under their own names); its parameter file holds every
+composed node's parameters, keyed by each one's fully qualified name.
 """
 
 from __future__ import annotations
@@ -201,7 +205,7 @@ class Supervisor:
     # ----------------------------------------------------------------- start / exit
     def _write_params(self, child: _Child) -> None:
         a = child.action
-        if a.kind != "node":
+        if a.kind == "executable":
             return
         path = self._tmp / f"{a.label.replace('/', '__')}.params.yaml"
         path.write_text(yaml.safe_dump(a.params_document(), sort_keys=False))
@@ -281,7 +285,7 @@ class Supervisor:
         a = child.action
         now = time.monotonic()
         last = f", last stderr line: {child.last_stderr!r}" if child.last_stderr else ""
-        if code == CONFIG_ERROR_EXIT and a.kind == "node":
+        if code == CONFIG_ERROR_EXIT and a.kind != "executable":
             child.state = "down"
             self.exit_code = self.exit_code or CONFIG_ERROR_EXIT
             self.report(f"node {a.label!r} stopped with a configuration error (exit code {code}){last}; not respawning")

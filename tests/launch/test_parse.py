@@ -290,7 +290,7 @@ def test_error_in_included_file_shows_the_chain(tmp_path):
     lines = str(info.value).splitlines()
     assert lines[0].endswith("inner.yaml:2:24: node 'talker': unknown key 'windw' "
                              "(expected one of: pkg, exec, name, namespace, param, remap, respawn, respawn_delay, "
-                             "required, output, env, if, unless)")
+                             "required, output, env, launch-prefix, if, unless)")
     assert lines[1].startswith("  included from ") and lines[1].endswith("mid.yaml:2:12")
     assert lines[2].startswith("  included from ") and lines[2].endswith("main.yaml:3:12")
 
@@ -318,7 +318,7 @@ def test_unknown_key_has_file_line_col(tmp_path):
 
 def test_structural_errors_name_place_expected_and_got():
     cases = [
-        ("launch:\n- nod: {exec: talker}\n", r"<string>:2:3: unknown entity 'nod' \(expected one of: arg, let, push-ros-namespace, group, include, node, executable\)"),
+        ("launch:\n- nod: {exec: talker}\n", r"<string>:2:3: unknown entity 'nod' \(expected one of: arg, let, push-ros-namespace, group, include, node, container, executable\)"),
         ("launch:\n- node: {exec: speaker}\n", r"<string>:2:16: node 'speaker': unknown executable 'speaker' \(known: calibrator, listener, talker\)"),
         ("launch:\n- node: {name: a}\n", r"<string>:2:9: node 'a': missing required key 'exec'"),
         ("launch:\n- node: {exec: talker, pkg: other}\n", r"pkg must be 'sparsemocap'; got 'other'"),

@@ -1,5 +1,6 @@
-"""The live graph as real processes: lock-step parity with offline decoding, a stopped subject holding
-its pose, a decoder killed and respawned, a visualiser attached late."""
+"""The live graph as real processes: lock-step parity with offline decoding (and of the composed chain
+with the separate one), a stopped subject holding its pose, a decoder killed and respawned, a
+visualiser attached late."""
 
 from __future__ import annotations
 
@@ -21,12 +22,13 @@ pytestmark = pytest.mark.timeout(180)
 HOLD_S, DURATION_S = 1.0, 3.0
 
 
-@pytest.fixture(scope="module")
-def lockstep_run(models):
-    """02_02 in lock-step with the subject stopping at 1.0 s (held until 3.0 s): our poses and the start stamp."""
+def run_lockstep(models, compose: str = "false"):
+    """02_02 in lock-step with the subject stopping at 1.0 s (held until 3.0 s): our poses, the start
+    stamp, the graph's node names and the launcher's output lines."""
     g = private_graph()
     run = Launch(g, "launch/sim.yaml", f"models:={models}", "viz:=false", "truth:=false", "rate_factor:=0",
-                 f"hold_after_s:={HOLD_S}", f"duration_s:={DURATION_S}", "wait_for_topics:=[observation, paths, pose]")
+                 f"hold_after_s:={HOLD_S}", f"duration_s:={DURATION_S}", f"compose:={compose}",
+                 "wait_for_topics:=[observation, paths, pose]")
     try:
         run.wait_daemon()
         probe = Probe(g, {"pose": SkeletonPose, "sim/start": Header})
@@ -35,10 +37,34 @@ def lockstep_run(models):
         run.expect("samples published", timeout=150)
         probe.spin_once(0.5)
         poses, start = list(probe.msgs["pose"]), probe.msgs["sim/start"][0]
+        names = {n["name"] for n in probe._request({"op": "graph"})["nodes"]}
         probe.destroy_node()
     finally:
         run.stop()
-    return poses, int(start.stamp.to_ns())
+    return poses, int(start.stamp.to_ns()), names, list(run.lines)
+
+
+@pytest.fixture(scope="module")
+def lockstep_run(models):
+    poses, start, _, _ = run_lockstep(models)
+    return poses, start
+
+
+def test_composed_chain_gives_the_same_poses_as_separate_processes_in_lockstep(lockstep_run, models):
+    """Bit-identical: the same samples through one container (objects handed over) and three processes
+    (CDR over sockets); stamps compared relative to each run's start."""
+    sep, t_sep = lockstep_run
+    comp, t_comp, names, lines = run_lockstep(models, compose="true")
+    assert any("started 'decoding'" in line for line in lines)  # really one process ...
+    assert {"/feature_extractor", "/hmm_decoder", "/blender"} <= names  # ... with each node's own registry entry
+    n = min(len(sep), len(comp))
+    assert n >= int(DURATION_S * 60) - 10
+    sep, comp = sep[:n], comp[:n]
+    np.testing.assert_array_equal([stamp_of(p) - t_comp for p in comp], [stamp_of(p) - t_sep for p in sep])
+    for a, b in zip(sep, comp):
+        for x, y in zip(pose_arrays(a), pose_arrays(b)):
+            np.testing.assert_array_equal(x, y)
+        assert (a.stopped, a.clip, a.category) == (b.stopped, b.clip, b.category)
 
 
 def test_lockstep_graph_equals_offline_decoding(lockstep_run, models):
