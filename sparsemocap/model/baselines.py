@@ -24,7 +24,8 @@ For the same reason the clip-retrieving baselines (KNN, PCA, LDA) take ``playbac
 ("clip", default, the thesis; or "aligned"): ours's tempo-adaptive playback
 (:class:`~sparsemocap.model.blend.AlignedBlender`), post-processing any clip player can
 use. Each retrieved clip is aligned to the observed window to a fraction of a frame
-(:func:`~sparsemocap.model.blend.phase_offsets`) in the space the method retrieves in
+(:func:`~sparsemocap.model.blend.phase_offsets`, looked up in a
+:class:`~sparsemocap.model.blend.WindowFeatures` table) in the space the method retrieves in
 (KNN: raw sensor windows; PCA and LDA: their PCA features, where ours aligns too) and
 played along its training take at the rate the nearest clip's alignment implies
 (:class:`~sparsemocap.model.blend.PlaybackClock`); KNN's k windows are aligned one by
@@ -38,7 +39,7 @@ from sklearn.preprocessing import PolynomialFeatures
 
 from ..motion import quat
 from ._base import BaseEstimator, Integral, Interval, Real, StrOptions, check_is_fitted
-from .blend import AlignedBlender, Blender, PlaybackClock, TakeFrames, path_frames, phase_offsets, root_motion
+from .blend import AlignedBlender, Blender, PlaybackClock, TakeFrames, WindowFeatures, path_frames, root_motion
 from .clips import Clips, make_clips
 from .cluster import ClipKMeans, ClusterLDA
 from .heading import YawRateTracker, site_weights
@@ -104,6 +105,9 @@ class _ClipDecoder(_SensedHeading):
                                           take_root=TakeFrames(c.root_translation, c.take, c.start))
             self.clock = PlaybackClock(method.length, method.hop_)
             self._take_sensors = TakeFrames(c.sensors, c.take, c.start)
+            # the candidates' features once per decoder (KNN's raw windows: none to precompute)
+            self._window_features = WindowFeatures(self._take_sensors,
+                                                   None if method._align_raw else method._alignment_features)
         else:
             self.blender = Blender(c.rotations, c.root_translation, method.hop_, method.transition_frames, tau)
         self._init_heading(method)
@@ -123,7 +127,7 @@ class _ClipDecoder(_SensedHeading):
             return self.blender.step(states, weights, prefix=prefix, sensed_dheading=sensed)
         m, b = self.method, self.blender
         take, start = b.take[states], b.start[states]
-        ends = phase_offsets(m._alignment_features, self._take_sensors, window, take, start, m.hop_)
+        ends = self._window_features.phase_offsets(m._alignment_features(window[None])[0], take, start, m.hop_)
         n = m.length if (prefix and not b.started) else m.hop_ + 1
         return b.step_at(states, weights, path_frames(self.clock, take, start, ends, n), prefix=prefix,
                          sensed_dheading=sensed)
@@ -143,6 +147,8 @@ class _Baseline(BaseEstimator):
     }
     # the clip-retrieving baselines (not the polynomial, which predicts frames: there is no clip to re-time)
     _clip_common = {**_common, "playback": [StrOptions({"clip", "aligned"})]}
+    # playback="aligned" compares raw sensor windows (no transform to precompute, see WindowFeatures)
+    _align_raw = False
 
     @property
     def hop_(self) -> int:
@@ -173,6 +179,7 @@ class KNNBaseline(_Baseline):
     """
 
     _parameter_constraints = {"k": [Interval(Integral, 1, None, closed="left")], **_Baseline._clip_common}
+    _align_raw = True
 
     def __init__(self, k=5, length=10, hop=None, transition_frames=4, heading_tau=None, heading_source="start",
                  heading_sites="ankles", playback="clip"):

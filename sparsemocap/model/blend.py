@@ -39,6 +39,9 @@ Timing
 with :class:`PlaybackClock` and :func:`phase_offsets` plays them at fractional frames
 along their training takes at the rate the observations imply (tempo-adaptive
 playback, ``ReconstructionModel(playback="aligned")``; see the section at the end).
+The decoders measure the alignment by :class:`WindowFeatures`, a table of every training
+window's feature built once per decoder, so a step costs a lookup instead of transforming
+``2·hop + 1`` candidate windows per kept path.
 """
 
 from __future__ import annotations
@@ -49,7 +52,7 @@ from ..motion import quat
 from .graph import transition_offset_weights
 
 __all__ = ["Blender", "root_motion", "AlignedBlender", "PlaybackClock", "TakeFrames", "phase_offsets",
-           "fractional_nearest", "path_frames"]
+           "fractional_nearest", "path_frames", "WindowFeatures", "nearest_on_polylines"]
 
 _Y = np.array([0.0, 1.0, 0.0])
 _XZ = np.array([1.0, 0.0, 1.0])  # root displacement is horizontal; height is set absolutely
@@ -424,6 +427,10 @@ def phase_offsets(transform, sensors: TakeFrames, window: np.ndarray | None, tak
                   search: int, observed: np.ndarray | None = None) -> np.ndarray:
     """Where in its take each clip's window best matches ``window``, frames relative to the clip's start.
 
+    The direct computation (every candidate window transformed at the call); the
+    decoders use its precomputed form, :meth:`WindowFeatures.phase_offsets`, which gives
+    the same offsets up to rounding.
+
     For clip p (take ``take[p]``, first frame ``start[p]``) the training windows
     starting at ``start[p] + δ``, δ = −search … search, are compared with the
     observed window in the feature space of ``transform``; the result is the
@@ -472,6 +479,148 @@ def phase_offsets(transform, sensors: TakeFrames, window: np.ndarray | None, tak
             out[p] = fractional_nearest(c, obs) - search
         k += n
     return out
+
+
+def nearest_on_polylines(candidates: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """:func:`fractional_nearest` of every row of ``candidates`` (p, k, r) to the one point ``x`` (r,), vectorised.
+
+    The same arithmetic as :func:`fractional_nearest` per row, up to rounding (nearest
+    whole index j, then the segment towards j − 1, then towards j + 1, each kept when
+    strictly nearer); rows with NaN are ignored. A row with no finite candidate gives NaN.
+
+    Returns
+    -------
+    ndarray of shape (p,)
+        Fractional indexes into axis 1.
+    """
+    c = np.asarray(candidates, float)
+    x = np.asarray(x, float)
+    p, k = c.shape[:2]
+    rows = np.arange(p)
+    diff = c - x
+    d2 = np.einsum("pkr,pkr->pk", diff, diff)
+    d2[np.isnan(d2)] = np.inf
+    j = d2.argmin(axis=1)
+    best = d2[rows, j]
+    pos = np.where(np.isfinite(best), j, np.nan)
+    # both neighbours at once (few, large numpy calls: this runs at every decoding step)
+    n = j[:, None] + np.array([-1, 1])
+    valid = (n >= 0) & (n < k)
+    n = np.where(valid, n, j[:, None])
+    cj = c[rows, j]
+    seg = c[rows[:, None], n] - cj[:, None]                   # (p, 2, r)
+    ss = np.einsum("pnr,pnr->pn", seg, seg)
+    proj = -np.einsum("pnr,pr->pn", seg, diff[rows, j])       # (x − c_j)·seg
+    valid &= ss > 0                                            # False for NaN (a missing neighbour) too
+    u = np.where(valid, proj, 0.0) / np.where(valid, ss, 1.0)
+    u = np.minimum(np.maximum(u, 0.0), 1.0)
+    res = diff[rows, j][:, None] + u[..., None] * seg
+    r = np.einsum("pnr,pnr->pn", res, res)
+    # j − 1 first, as fractional_nearest: j + 1 replaces it only when strictly nearer still
+    back = valid[:, 0] & (r[:, 0] < best)
+    best = np.where(back, r[:, 0], best)
+    pos = np.where(back, j - u[:, 0], pos)
+    fwd = valid[:, 1] & (r[:, 1] < best)
+    return np.where(fwd, j + u[:, 1], pos)
+
+
+class WindowFeatures:
+    """Features of the training window starting at every frame of every take: :func:`phase_offsets`, precomputed.
+
+    :func:`phase_offsets` transforms the ``2·search + 1`` candidate windows of every
+    kept path at every step, although the transform is fixed once the model is fitted.
+    This table holds ``transform`` of the D-frame window starting at each frame
+    s = 0 … L − D of each take (L its frames), computed once, so a step is a lookup
+    plus the :func:`nearest_on_polylines` arithmetic. It is derived state, never stored
+    in a model artifact: built from the artifact's clips by every decoder that needs it,
+    in fixed chunks of windows, so every build (offline decoder, live hmm_decoder) gives
+    the same bits.
+
+    Parameters
+    ----------
+    sensors : TakeFrames
+        The training takes' sensor frames (accel m/s², gyro rad/s), (N, W, 6).
+    transform : callable or None
+        Sensor windows (k, D, W, 6) to features (k, r), affine in the window (e.g.
+        ``SensorPCA.transform``). None: the flattened raw window (k, D·W·6), as KNN
+        compares them; no table is built then, the candidates are gathered from a
+        strided view of the frames (a table would be D times the sensor frames and
+        the gather is no cheaper than a row lookup).
+    chunk : int, default=1024
+        Windows per ``transform`` call while building.
+
+    Attributes
+    ----------
+    table : ndarray of shape (n_windows, r) or None
+        Every take's window features, one take after the other (None for raw windows).
+    base : ndarray of shape (n_takes,)
+        Row in ``table`` (or in the view) of each take's first window.
+    count : ndarray of shape (n_takes,)
+        Windows of each take, max(L − D + 1, 0).
+    """
+
+    def __init__(self, sensors: TakeFrames, transform=None, chunk: int = 1024):
+        self.sensors = sensors
+        D = self.clip_length = sensors.clip_length
+        self.count = np.maximum(sensors.length - D + 1, 0)
+        frames = sensors.frames
+        # every window starting at a frame of the stacked takes (those crossing into the next take are never read)
+        self._view = np.moveaxis(np.lib.stride_tricks.sliding_window_view(frames, D, axis=0), -1, 1) \
+            if len(frames) >= D else np.zeros((0, D) + frames.shape[1:])
+        if transform is None:
+            self.table = None
+            self.base = sensors.base.copy()
+            return
+        self.base = np.concatenate([[0], np.cumsum(self.count)[:-1]]).astype(np.int64)
+        rows = np.concatenate([sensors.base[t] + np.arange(n) for t, n in enumerate(self.count)]).astype(np.int64) \
+            if len(self.count) else np.zeros(0, np.int64)
+        parts = [np.asarray(transform(self._view[rows[i : i + chunk]]), float) for i in range(0, len(rows), chunk)]
+        self.table = np.concatenate(parts) if parts else np.zeros((0, 0))
+
+    def candidates(self, take: np.ndarray, start: np.ndarray, search: int) -> tuple[np.ndarray, np.ndarray]:
+        """Features of the windows starting at ``start[p] + δ``, δ = −search … search, of takes ``take``.
+
+        Returns
+        -------
+        features : ndarray of shape (p, 2·search + 1, r)
+            NaN where the window does not lie inside its take.
+        inside : ndarray of bool of shape (p, 2·search + 1)
+        """
+        take = np.asarray(take, dtype=np.int64)
+        s = np.asarray(start, dtype=np.int64)[:, None] + np.arange(-search, search + 1)
+        inside = (s >= 0) & (s < self.count[take][:, None])
+        src = self._view if self.table is None else self.table
+        if len(src) == 0:
+            return np.full(s.shape + (0,), np.nan), inside
+        rows = np.where(inside, self.base[take][:, None] + s, 0)
+        feats = src[rows]
+        if self.table is None:
+            feats = feats.reshape(s.shape + (-1,)).astype(float, copy=False)
+        if not inside.all():
+            feats[~inside] = np.nan
+        return feats, inside
+
+    def phase_offsets(self, observed: np.ndarray, take: np.ndarray, start: np.ndarray, search: int) -> np.ndarray:
+        """:func:`phase_offsets` of the clips at ``take``, ``start`` from the observed window's features.
+
+        Parameters
+        ----------
+        observed : ndarray of shape (r,)
+            ``transform(window[None])[0]`` of the observed window (the raw flattened
+            window when ``transform`` is None).
+        take, start : ndarray of shape (p,)
+        search : int
+
+        Returns
+        -------
+        ndarray of shape (p,), frames
+            0 for a clip with fewer than two candidate windows inside its take.
+        """
+        feats, inside = self.candidates(take, start, search)
+        if feats.shape[-1] == 0:
+            return np.zeros(len(feats))
+        pos = nearest_on_polylines(feats, np.asarray(observed, float).reshape(-1))  # NaN without candidates
+        return np.where(inside.sum(axis=1) >= 2, pos - search, 0.0)
 
 
 class PlaybackClock:

@@ -15,7 +15,7 @@ from collections import deque
 import numpy as np
 
 from ._base import BaseEstimator, Integral, Interval, Real, StrOptions, check_is_fitted
-from .blend import AlignedBlender, Blender, PlaybackClock, TakeFrames, phase_offsets
+from .blend import AlignedBlender, Blender, PlaybackClock, TakeFrames, WindowFeatures
 from .category import CategoryDetector, CategoryFilter, FeatureCategoryVote, limb_variation, switch_probability
 from .clips import Clips, Take, make_clips, sensor_windows
 from .cluster import ClipKMeans, ClusterLDA
@@ -489,6 +489,8 @@ class ReconstructionDecoder:
             c = model.clips_
             self.clock = PlaybackClock(model.length, model.hop_)
             self._take_sensors = TakeFrames(c.sensors, c.take, c.start)
+            # every training window's feature, once per decoder: a step is then a lookup (phase_offsets' candidates)
+            self._window_features = WindowFeatures(self._take_sensors, model.pca_.transform)
         self.reset()
 
     def reset(self) -> None:
@@ -544,7 +546,9 @@ class ReconstructionDecoder:
         m, b = self.model, self.blender
         states = p.states
         take, start = b.take[states], b.start[states]
-        ends = phase_offsets(m.pca_.transform, self._take_sensors, window, take, start, m.hop_)
+        # the observation on its own (not in a batch), exactly as the live graph's observation message carries it
+        obs = m.pca_.transform(window[None])[0]
+        ends = self._window_features.phase_offsets(obs, take, start, m.hop_)
         n = m.length if (prefix and not b.started) else m.hop_ + 1
         x = self.clock.advance(int(take[0]), int(start[0]), ends[0], n)  # row 0 is the best path
         frames = (x - x[-1])[None] + (m.length - 1 + ends)[:, None]

@@ -12,7 +12,8 @@ detector) in the same order, so the graph's poses equal the offline
 
 A model with ``playback="aligned"`` (tempo-adaptive playback) splits its timing the
 same way: the decoder aligns each kept path's clip to the observation
-(:func:`~sparsemocap.model.blend.phase_offsets`, which needs the observation's
+(:func:`~sparsemocap.model.blend.phase_offsets`, by the same precomputed table
+:class:`~sparsemocap.model.blend.WindowFeatures` as offline; it needs the observation's
 features) and sends the per-path end offsets with the paths; the blender keeps the
 playhead (:class:`~sparsemocap.model.blend.PlaybackClock`) and plays the frames it
 gives (:meth:`~sparsemocap.model.blend.AlignedBlender.step_at`). In the graph this
@@ -26,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sparsemocap.model.blend import PlaybackClock, TakeFrames, path_frames, phase_offsets
+from sparsemocap.model.blend import PlaybackClock, TakeFrames, WindowFeatures, path_frames
 from sparsemocap.model.category import limb_variation
 from sparsemocap.model.hmm import soft_cluster_probabilities
 from sparsemocap.motion import fk_positions, forward_kinematics, quat
@@ -149,6 +150,7 @@ class PathDecoder:
                                  f"has emission={model.emission!r}")
             c, nodes = model.clips_, model.graph_.nodes_
             self._take_sensors = TakeFrames(c.sensors, c.take, c.start)
+            self._window_features = WindowFeatures(self._take_sensors, model.pca_.transform)  # as the offline decoder
             self._take, self._start = c.take[nodes], c.start[nodes]  # per graph state, as the model's blender
         self.reset()
 
@@ -181,8 +183,8 @@ class PathDecoder:
         if self._take_sensors is not None:
             # as ReconstructionDecoder._play_aligned, from the observation's features instead of its window
             states = paths.path_states[:, -1]
-            ends = phase_offsets(m.pca_.transform, self._take_sensors, None, self._take[states], self._start[states],
-                                 m.hop_, observed=np.asarray(features, float))
+            ends = self._window_features.phase_offsets(np.asarray(features, float), self._take[states],
+                                                       self._start[states], m.hop_)
         return Decoded(paths.path_states, paths.log_scores, paths.weights, name, stopped, ends)
 
 
