@@ -61,22 +61,55 @@ methods:
       feature-blend: {emission: feature, start: uniform, threshold: 0.5, feature_scale: 0.5, heading_tau: 1.0,
                       n_paths: 10, p_threshold: 0.0}
       # the heading leaks toward the gyro-sensed heading (the ankle remotes' yaw rate, integrated) instead of
-      # the start heading, time constant heading_tau (s)
+      # the start heading, time constant heading_tau (s): the gyro grid below (methods: "gyro heading grid")
       feature-gyro: {emission: feature, start: uniform, threshold: 0.5, feature_scale: 0.5,
-                     heading_tau: 1.0, heading_source: gyro}
+                     heading_tau: [0.001, 0.1, 1.0, null], heading_source: gyro}
+      # feature-gyro played tempo-adaptively: each kept path's clip is aligned to the observed window to a
+      # fraction of a frame (training windows up to one hop before/after the clip, feature space) and the
+      # frames since the previous observation are played along the training take at the rate that implies
+      # (0.5-2x), instead of each clip's last hop frames at the exemplar's speed (playback: clip, the thesis).
+      # (engineer S; the tau -> infinity end is not offered: no leak lost to the gyro leak for every method
+      # on single-motion validation)
+      feature-aligned: {emission: feature, start: uniform, threshold: 0.5, feature_scale: 0.5,
+                        heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, playback: aligned}
   # lists are candidates, chosen on training data like ours. heading_tau (s) is the same heading leak as
   # ours's blender offers (null = none, the thesis): post-processing any clip player can use, so it is
-  # offered to every baseline too (docs/results.md: "Fairness"); so is the gyro-sensed target of the leak,
-  # with ours's feature-gyro time constant (1 s; 4 s lost pooled validation for every method in a trial
-  # run and was dropped to keep the evaluation under 3 minutes). A list of mappings is the union of grids.
+  # offered to every baseline too (docs/results.md: "Fairness"), with the same values as ours: toward the
+  # start heading {null, 0.25, 1} s (ours: `feature`, `feature-heading`), toward the gyro-sensed heading
+  # the gyro heading grid {0.001, 0.1, 1, null} s (ours: `feature-gyro`).
+  # Gyro heading grid: time constants a decade apart from about one observation hop (0.1 s; hop 83 ms) to
+  # 1 s, closed at both ends of the family by its limits: tau -> 0 (0.001 s, a = exp(-1/0.06 frames) ~ 6e-8:
+  # the played heading is the start heading + the sensed heading; 0 itself is refused by the estimators)
+  # and tau -> infinity (null: no leak, the clips' yaw integrated; where that candidate already exists,
+  # as `heading_tau: null` of the start grid or ours's `feature` with the same parameters, it is not run
+  # twice: sparsemocap/eval/protocol.py `_distinct`). 0.05 and
+  # 0.25 s never won validation in a 5-value development run (within 0.1 % of their neighbours' pooled
+  # scores) and 4 s lost pooled validation for every method in an earlier one: dropped for time.
+  # A list of mappings is the union of grids.
+  # knn k in {1, 3}: k = 5 and 10 never won validation in this grid's development runs nor in the previous
+  # run (pooled k=1 0.581, k=3 0.600, k=5 0.646, k=10 0.752); dropped for time
+  # playback: aligned (engineer S2): tempo-adaptive playback as ours's `feature-aligned` (post-processing any
+  # clip player can use, so it is offered to every clip-retrieving baseline; docs/results.md "Fairness"):
+  # each retrieved clip (KNN: each of its k windows) is aligned to the observed window to a fraction of a
+  # frame and played along its training take at the rate the nearest clip's alignment implies (0.5-2x),
+  # with ours's feature-aligned heading grid. The polynomial predicts frames, not clips: nothing to re-time.
   knn:
-    - {k: [1, 3, 5, 10], heading_tau: [null, 0.25, 1.0]}
-    - {k: [1, 3, 5, 10], heading_tau: 1.0, heading_source: gyro}
-  pca: [{heading_tau: [null, 0.25, 1.0]}, {heading_tau: 1.0, heading_source: gyro}]
-  lda: [{heading_tau: [null, 1.0]}, {heading_tau: 1.0, heading_source: gyro}]
+    - {k: [1, 3], heading_tau: [null, 0.25, 1.0]}
+    - {k: [1, 3], heading_tau: [0.001, 0.1, 1.0, null], heading_source: gyro}
+    - {k: [1, 3], heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, playback: aligned}
+  pca:
+    - {heading_tau: [null, 0.25, 1.0]}
+    - {heading_tau: [0.001, 0.1, 1.0, null], heading_source: gyro}
+    - {heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, playback: aligned}
+  lda:
+    - {heading_tau: [null, 0.25, 1.0]}
+    - {heading_tau: [0.001, 0.1, 1.0, null], heading_source: gyro}
+    - {heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, playback: aligned}
+  # polynomial degree 1 only: degree 2 never won validation (pooled 0.717 vs 0.681; mixed 10.9 vs 9.1 cm)
+  # in this grid's development runs nor in the previous run; dropped for time
   polynomial:
-    - {degree: [1, 2], ridge: 1.0, heading_tau: [null, 0.25, 1.0]}
-    - {degree: [1, 2], ridge: 1.0, heading_tau: 1.0, heading_source: gyro}
+    - {degree: 1, ridge: 1.0, heading_tau: [null, 0.25, 1.0]}
+    - {degree: 1, ridge: 1.0, heading_tau: [0.001, 0.1, 1.0, null], heading_source: gyro}
   mean-pose: {}
   oracle: {}
 
@@ -108,7 +141,19 @@ mixed:
                           category_switch: [10.0, 30.0], category_source: features, category_neighbors: 1,
                           category_bonus: 2.0}
     feature-gyro: {emission: feature, start: uniform, threshold: 0.6, feature_scale: 0.5,
-                   heading_tau: 1.0, heading_source: gyro}
+                   heading_tau: [0.001, 0.1, 1.0, null], heading_source: gyro}
+    # category_source filter: a causal forward filter over the categories (leaves one with probability
+    # hop / (fps x 2 s mean dwell) per observation; evidence: a kernel 2 neighbour spacings wide at each
+    # category's nearest clip) gives its category the bonus 30 (a mask) while its posterior is >= 0.5, none else
+    feature-filter: {emission: feature, start: uniform, threshold: 0.6, feature_scale: 0.5, heading_tau: [0.001, 0.1, 1.0],
+                     heading_source: gyro, category_source: filter, category_dwell: 2.0, category_scale: 2.0,
+                     category_confidence: 0.5, category_bonus: 30.0}
+    # feature-filter with ours's tempo-adaptive playback (as the single-motion feature-aligned): added by G for
+    # fairness, since the baselines are offered playback: aligned on every model (before the final run)
+    feature-filter-aligned: {emission: feature, start: uniform, threshold: 0.6, feature_scale: 0.5,
+                             heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, category_source: filter,
+                             category_dwell: 2.0, category_scale: 2.0, category_confidence: 0.5, category_bonus: 30.0,
+                             playback: aligned}
 
 # Mocap frames dropped at the start of a trial (after a BVH's frame-0 reference pose): the two BVH
 # conversions jump in their first frames (over 20 g of ideal acceleration in frames 2-7).

@@ -56,6 +56,22 @@ def test_fit_then_set_the_gyro_heading_source_equals_fitting_with_it(takes, name
     assert not np.array_equal(start.reconstruct(test.sensors)[0], direct.reconstruct(test.sensors)[0])
 
 
+@pytest.mark.parametrize("name,params", [
+    ("ours", {"n_clusters": 4, "emission": "feature", "start": "uniform", "threshold": 0.5}),
+    ("knn", {"k": 1}),
+])
+def test_fit_then_set_the_playback_equals_fitting_with_it(takes, name, params):
+    train, test = takes
+    direct = protocol._fit(name, {**params, "playback": "aligned"}, train)
+    cache = protocol._FitCache()
+    clip = cache.get(name, {**params, "playback": "clip"}, train, 0)
+    shared = cache.get(name, {**params, "playback": "aligned"}, train, 0)
+    assert len(cache._store) == 1 and shared.playback == "aligned" and clip.playback == "clip"
+    for a, b in zip(shared.reconstruct(test.sensors), direct.reconstruct(test.sensors)):
+        np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(clip.reconstruct(test.sensors)[0], direct.reconstruct(test.sensors)[0])
+
+
 def test_a_bad_decode_time_value_is_still_refused(takes):
     train, _ = takes
     cache = protocol._FitCache()
