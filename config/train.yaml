@@ -13,7 +13,7 @@ frames: null               # only the first N mocap frames of each trial (quick 
 methods: [ours, knn, pca, lda, polynomial]
 
 # sparsemocap.model.ReconstructionModel parameters: the variant the held-out evaluation chose on
-# training data (`feature-gyro`, docs/results.md). The thesis's own: emission: hard, start: first,
+# training data (`feature-aligned[heading_tau=0.1]`, docs/results.md). The thesis's own: emission: hard, start: first,
 # and no heading_tau / heading_source.
 model:
   length: 10               # D, frames per clip
@@ -25,12 +25,13 @@ model:
   emission: feature        # hard (thesis eq. 17) | soft | clip | feature (weighted-PCA space; see docs/results.md)
   start: uniform           # first (thesis eq. 18) | uniform
   feature_scale: 0.5       # sigma of the feature emission, x the median nearest-neighbour distance of the clips
-  heading_tau: 1.0         # s; the blended heading is pulled toward the gyro-sensed heading with this time constant
+  heading_tau: 0.1         # s; the blended heading is pulled toward the gyro-sensed heading with this time constant
   heading_source: gyro     # start | gyro (heading change sensed at the ankles)
+  playback: aligned        # clip (thesis: each clip at the exemplar's speed) | aligned (at the tempo the windows imply)
 
-# every baseline gets the same heading handling (the evaluation chose it for them too)
+# the baselines' settings the same evaluation chose on training data (same heading and playback options)
 baselines:
-  knn: {k: 5, heading_tau: 1.0, heading_source: gyro}
-  pca: {heading_tau: 1.0, heading_source: gyro}
-  lda: {heading_tau: 1.0, heading_source: gyro}
-  polynomial: {degree: 2, ridge: 1.0, heading_tau: 1.0, heading_source: gyro}
+  knn: {k: 1, heading_tau: 0.1, heading_source: gyro, playback: aligned}
+  pca: {heading_tau: 0.1, heading_source: gyro, playback: aligned}
+  lda: {heading_tau: 0.1, heading_source: gyro, playback: aligned}
+  polynomial: {degree: 1, ridge: 1.0, heading_tau: 1.0, heading_source: gyro}
