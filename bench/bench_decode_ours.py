@@ -1,4 +1,4 @@
-"""Decode-step time of the evaluated `ours` (feature-gyro): the mixed model of the five thesis motions, decoding their test takes.
+"""Decode-step time of the evaluated `ours` (config/train.yaml's model): the mixed model of the five thesis motions, decoding their test takes.
 
 `python bench/bench_decode_ours.py [--passes 3] [--profile]` -> bench/results/decode_ours.{json,md}. One step =
 ReconstructionDecoder.push of one sensor window (observation, category, windowed Viterbi, gyro heading,
@@ -45,11 +45,13 @@ ap.add_argument("--passes", type=int, default=3, help="passes (each variant twic
 args = ap.parse_args()
 
 cfg = load_eval_config(None)
-# the evaluated model as config/train.yaml documents it (the variant the evaluation chose, `feature-gyro`),
-# with the action-graph threshold of a mixed-motion model (thesis: 0.35)
+# the evaluated model as config/train.yaml documents it (the variant the evaluation chose), with the
+# action-graph threshold of a mixed-motion model (thesis: 0.35); the quaternion-mean rows play clips at
+# their own speed (playback: clip), the `aligned` rows the same model with playback: aligned
 train_cfg = yaml.safe_load((Path(__file__).parents[1] / "config" / "train.yaml").read_text())
 params = dict(train_cfg["model"])
 params["threshold"] = 0.35
+params["playback"] = "clip"
 knn_params = {**train_cfg["baselines"]["knn"], "playback": "aligned"}
 mot = {m["name"]: m for m in cfg["motions"]}
 names = ["walking", "running", "sword playing", "baseball pitch", "basketball free throw"]
