@@ -32,14 +32,17 @@ from sparsemocap.eval.takes import load_trial, make_take
 THESIS = ["walking", "running", "sword playing", "baseball pitch", "basketball free throw"]
 
 
-OURS = "feature-gyro"
+OURS = "feature-aligned[heading_tau=0.1]"  # the candidate the evaluation chose (docs/results.md)
 
 
 def bench_training(cfg) -> dict:
     out = {"motions": {}, "synth_s": 0.0, "ours_fit_s": 0.0, "baselines_fit_s": 0.0}
     cands = candidates(cfg)
-    # ours as the variant the evaluation chooses (feature-gyro, docs/results.md), each baseline as its first candidate
-    ours_params = dict(next((c for c in cands["ours"] if c[0] == OURS), cands["ours"][-1])[2])
+    # ours as the candidate the evaluation chose, each baseline as its first candidate
+    chosen = [c for c in cands["ours"] if c[0] == OURS]
+    if not chosen:
+        raise SystemExit(f"bench_train_eval: no candidate {OURS!r} in the eval config; it has {[c[0] for c in cands['ours']]}")
+    ours_params = dict(chosen[0][2])
     for m in cfg["motions"]:
         if m["name"] not in THESIS:
             continue
