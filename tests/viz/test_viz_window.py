@@ -27,6 +27,7 @@ import uuid
 import numpy as np
 import pytest
 
+from graph.graph_helpers import stop
 from pixels import is_blue, is_red
 from xserver import XVFB_MISSING, XDisplay, start_xvfb, stop_xvfb
 
@@ -67,7 +68,7 @@ def graph():
             assert proc.poll() is None and time.monotonic() < deadline, "graph daemon did not come up"
         yield address
     finally:
-        _stop(proc, signal.SIGTERM)
+        stop(proc, signal.SIGTERM, timeout=20.0)
 
 
 @pytest.fixture(scope="module")
@@ -86,17 +87,6 @@ def yaw(walk):
     from sparsemocap.viz import travel_yaw
 
     return travel_yaw(walk[:, 0])   # joint 0 is the ASF root
-
-
-def _stop(proc, sig, timeout=20.0):
-    if proc.poll() is None:
-        proc.send_signal(sig)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.returncode
 
 
 class Visualiser:
