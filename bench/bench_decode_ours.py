@@ -272,7 +272,7 @@ rows = {}
 for k, (wall, cpu, paths) in runs.items():
     w, c, p = np.array(wall) / 1e6, np.array(cpu) / 1e6, np.array(paths)
     multi = p >= 2
-    # each step's fastest of its 2·passes runs: the step's own cost with most of the other engineers' load removed
+    # each step's fastest of its 2·passes runs: the step's own cost with most of the other processes' load removed
     best = c.reshape(2 * args.passes, -1).min(axis=0)
     rows[k] = {"steps": len(w), "multi_path_steps": int(multi.sum()),
                "wall_p50_ms": pct(w, 50), "wall_p99_ms": pct(w, 99), "cpu_p50_ms": pct(c, 50), "cpu_p99_ms": pct(c, 99),
