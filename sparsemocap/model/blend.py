@@ -82,8 +82,8 @@ def root_motion(rotations: np.ndarray, root_translation: np.ndarray):
     height : ndarray of shape (n, D)
         Root height, m.
     """
-    yaw_q, rest = quat.swing_twist_yaw(rotations[:, :, 0])
     h = quat.yaw(rotations[:, :, 0])
+    yaw_q, rest = quat.swing_twist_yaw(rotations[:, :, 0], heading=h)
     dh = np.zeros_like(h)
     dh[:, 1:] = _wrap(np.diff(h, axis=1))
     step = np.zeros_like(root_translation)

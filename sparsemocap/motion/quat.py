@@ -386,10 +386,13 @@ def yaw(q: np.ndarray) -> np.ndarray:
     return np.arctan2(fwd[..., 0], fwd[..., 2])
 
 
-def swing_twist_yaw(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Split ``q`` into (yaw about +Y, remainder) so that ``q = mul(yaw_q, rest)``."""
+def swing_twist_yaw(q: np.ndarray, heading: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Split ``q`` into (yaw about +Y, remainder) so that ``q = mul(yaw_q, rest)``.
+
+    ``heading``: ``yaw(q)`` when the caller already has it (saves computing it twice).
+    """
     q = np.asarray(q, dtype=float)
-    h = yaw(q)
+    h = yaw(q) if heading is None else heading
     yaw_q = from_axis_angle(np.array([0.0, 1.0, 0.0]), h)
     return yaw_q, mul(conj(yaw_q), q)
 
