@@ -183,7 +183,8 @@ def decode_stream(dec, streams: list[np.ndarray], steps: int):
 
 
 STAGES = [  # (label, object attribute path, function name)
-    ("observe (PCA+LDA)", "model", "_observe_one"),
+    ("observe: PCA", "model", "_features_one"),
+    ("observe: emission (LDA)", "model", "_emission_of"),
     ("category (eq. 24)", "pipeline", "limb_variation"),
     ("candidates", "viterbi", "_candidates"),
     ("likelihood", "hmm", "_log_likelihood"),

@@ -18,6 +18,7 @@ stage of a step (clip and aligned playback).
 """
 import argparse
 import contextlib
+import inspect
 import json
 import os
 import subprocess
@@ -78,18 +79,20 @@ def _before_quat():
         return None  # not a checkout: no "before" row
     ns: dict = {}
     exec(compile(src, f"quat.py@{BEFORE[:7]}", "exec"), ns)
-    return {k: v for k, v in ns.items() if callable(v) and not k.startswith("_") and hasattr(quat, k)}
+    # a function whose signature changed since (swing_twist_yaw gained ``heading``) keeps the current one:
+    # today's callers pass arguments the old one does not take
+    return {k: v for k, v in ns.items() if callable(v) and not k.startswith("_") and hasattr(quat, k)
+            and inspect.signature(v) == inspect.signature(getattr(quat, k))}
 
 
-def _old_play_aligned(self, window, p, prefix, sensed):
+def _old_play_aligned(self, features, p, prefix, sensed):
     """ReconstructionDecoder._play_aligned before WindowFeatures: every candidate window transformed per step."""
     m, b = self.model, self.blender
     take, start = b.take[p.states], b.start[p.states]
-    ends = phase_offsets(m.pca_.transform, self._take_sensors, window, take, start, m.hop_)
+    ends = phase_offsets(m.pca_.transform, self._take_sensors, None, take, start, m.hop_, observed=features)
     n = m.length if (prefix and not b.started) else m.hop_ + 1
-    x = self.clock.advance(int(take[0]), int(start[0]), ends[0], n)
-    frames = (x - x[-1])[None] + (m.length - 1 + ends)[:, None]
-    return b.step_at(p.states, p.weights, frames, prefix=prefix, sensed_dheading=sensed)
+    return b.step_at(p.states, p.weights, path_frames(self.clock, take, start, ends, n), prefix=prefix,
+                     sensed_dheading=sensed)
 
 
 def _old_clip_push(self, window, prefix=False):
@@ -160,7 +163,7 @@ def stage_times(model):
         return mock.patch.object(owner, name, g)
 
     patches = [timed(YawRateTracker, "dheading", "gyro heading (dheading)"),
-               timed(pipeline.ReconstructionModel, "_observe_one", "observation (PCA)"),
+               timed(pipeline.ReconstructionModel, "_features_one", "observation (PCA)"),
                timed(pipeline, "limb_variation", "category (limb variation)"),
                timed(type(model.viterbi()), "push", "viterbi (push)"),
                timed(Blender, "step", "blend (step)"),
@@ -195,24 +198,17 @@ def offset_times(model, passes):
         calls.append((observed, take, start, search))
         return new_offsets(self, observed, take, start, search)
 
-    windows = []
-    orig_play = pipeline.ReconstructionDecoder._play_aligned
-
-    def keep_window(self, window, p, prefix, sensed):
-        windows.append(window)
-        return orig_play(self, window, p, prefix, sensed)
-
-    with mock.patch.object(WindowFeatures, "phase_offsets", record), \
-            mock.patch.object(pipeline.ReconstructionDecoder, "_play_aligned", keep_window):
+    with mock.patch.object(WindowFeatures, "phase_offsets", record):
         for t in tests:
             model.reconstruct(t.sensors)
     dec = model.decoder()
     tf, table = dec._take_sensors, dec._window_features
     old_us, new_us, diff = [], [], 0.0
     for rep in range(2 * passes):
-        for (obs, take, start, search), win in zip(calls, windows):
+        for obs, take, start, search in calls:
+            # both given the observation's features: old cuts and transforms the candidates, new looks them up
             a = time.thread_time_ns()
-            o = phase_offsets(model.pca_.transform, tf, win, take, start, search)
+            o = phase_offsets(model.pca_.transform, tf, None, take, start, search, observed=obs)
             b = time.thread_time_ns()
             n = table.phase_offsets(obs, take, start, search)
             c = time.thread_time_ns()

@@ -15,7 +15,7 @@ from collections import deque
 import numpy as np
 
 from ._base import BaseEstimator, Integral, Interval, Real, StrOptions, check_is_fitted
-from .blend import AlignedBlender, Blender, PlaybackClock, TakeFrames, WindowFeatures
+from .blend import AlignedBlender, Blender, PlaybackClock, TakeFrames, WindowFeatures, path_frames
 from .category import CategoryDetector, CategoryFilter, FeatureCategoryVote, limb_variation, switch_probability
 from .clips import Clips, Take, make_clips, sensor_windows
 from .cluster import ClipKMeans, ClusterLDA
@@ -400,11 +400,19 @@ class ReconstructionModel(BaseEstimator):
 
     def _observe_one(self, window: np.ndarray):
         """:meth:`observe` of one window without the fitted checks (the decoder's hot path)."""
-        pca, lda = self.pca_, self.lda_
+        return self._emission_of(self._features_one(window))
+
+    def _features_one(self, window: np.ndarray) -> np.ndarray:
+        """The window's weighted PCA features (r,): ``pca_.transform`` of one window, unchecked."""
+        pca = self.pca_
         a = window[..., :3].reshape(-1)
         g = window[..., 3:].reshape(-1)
-        f = np.concatenate([pca.accel_weight * ((a - pca.accel_mean_) @ pca.accel_components_.T),
-                            pca.gyro_weight * ((g - pca.gyro_mean_) @ pca.gyro_components_.T)])
+        return np.concatenate([pca.accel_weight * ((a - pca.accel_mean_) @ pca.accel_components_.T),
+                               pca.gyro_weight * ((g - pca.gyro_mean_) @ pca.gyro_components_.T)])
+
+    def _emission_of(self, f: np.ndarray):
+        """The HMM observation of the model's emission type from the weighted PCA features ``f``."""
+        lda = self.lda_
         if self.emission == "feature":
             return f
         z = (f - lda.xbar_) @ lda.scalings_
@@ -525,7 +533,8 @@ class ReconstructionDecoder:
         gyro = self._recent_gyro(new[..., 3:])
         # gyro-sensed heading change into each window frame, for the blender's complementary filter
         sensed = None if self.heading is None else self.heading.dheading(window, len(new))
-        obs = m._observe_one(window)
+        features = m._features_one(window)
+        obs = m._emission_of(features)
         var = limb_variation(gyro, m.categories_.fps)
         cat = m.categories_.category_of(var)
         self.last_category = cat
@@ -538,21 +547,22 @@ class ReconstructionDecoder:
             return self.blender.hold()
         p = self.last_paths
         if self.clock is not None:
-            return self._play_aligned(window, p, prefix, sensed)
+            return self._play_aligned(features, p, prefix, sensed)
         return self.blender.step(p.states, p.weights, prefix=prefix, sensed_dheading=sensed)
 
-    def _play_aligned(self, window, p: DecodedPaths, prefix: bool, sensed):
-        """``playback="aligned"``: every kept path at the best path's rate, ending where its own clip aligns."""
+    def _play_aligned(self, features, p: DecodedPaths, prefix: bool, sensed):
+        """``playback="aligned"``: every kept path at the best path's rate, ending where its own clip aligns.
+
+        ``features``: the window's weighted PCA features, the ones the live graph's
+        observation message carries.
+        """
         m, b = self.model, self.blender
         states = p.states
         take, start = b.take[states], b.start[states]
-        # the observation on its own (not in a batch), exactly as the live graph's observation message carries it
-        obs = m.pca_.transform(window[None])[0]
-        ends = self._window_features.phase_offsets(obs, take, start, m.hop_)
+        ends = self._window_features.phase_offsets(features, take, start, m.hop_)
         n = m.length if (prefix and not b.started) else m.hop_ + 1
-        x = self.clock.advance(int(take[0]), int(start[0]), ends[0], n)  # row 0 is the best path
-        frames = (x - x[-1])[None] + (m.length - 1 + ends)[:, None]
-        return b.step_at(states, p.weights, frames, prefix=prefix, sensed_dheading=sensed)
+        return b.step_at(states, p.weights, path_frames(self.clock, take, start, ends, n), prefix=prefix,
+                         sensed_dheading=sensed)
 
     def _recent_gyro(self, new: np.ndarray) -> np.ndarray:
         """Append gyro frames (k, W, 3) to the buffer; the last ``category_frames`` frames, oldest first."""

@@ -6,7 +6,7 @@ recent gyro, the category, one windowed-Viterbi step, the stop decision, and
 the blender's frames. The live graph runs those steps in three processes
 (feature_extractor, hmm_decoder, blender); these classes are the three parts.
 They call the very objects the offline decoder builds (``model.decoder()``'s
-``viterbi`` and ``blender``, ``model._observe_one``, the model's category
+``viterbi`` and ``blender``, ``model._features_one`` / ``_emission_of``, the model's category
 detector) in the same order, so the graph's poses equal the offline
 ``model.reconstruct`` of the same frames (checked by the parity test).
 
@@ -98,10 +98,10 @@ class Observer:
         new = len(window) if not self._started else m.hop_
         self._started = True
         sensed = np.zeros(0) if self.heading is None else np.asarray(self.heading.dheading(window, new), float)
-        feats = m.pca_.transform(window[None])
-        z = m.lda_.transform(feats)[0]
-        d = m.lda_.distances(feats)[0]
-        obs = m._observe_one(window)  # the decoder's own observation, whatever the emission type
+        f = m._features_one(window)
+        z = m.lda_.transform(f[None])[0]
+        d = m.lda_.distances(f[None])[0]
+        obs = m._emission_of(f)  # the decoder's own observation, whatever the emission type
         if m.emission == "hard":
             cluster = int(obs)
         else:
