@@ -143,14 +143,13 @@ def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, va
     al = stream.SiteAligner(sites, 60.0)
     ws = stream.WindowStream(model.length, model.hop_, 60.0, history=model.category_frames)
     obs, dec, bl = stages.Observer(model), stages.PathDecoder(model), stages.PoseBlender(model)
-    R, P, shown = [], [], []
+    R, P = [], []
     for _, s, i in sim.merged_order(samples, sites):
         f = al.push(s, rec[s][0][i], rec[s][1][i], rec[s][2][i])
         for w in ([] if f is None else ws.push(f)):
             o = obs.observe(w.data, w.gyro_history)
             d = dec.step(o.cluster, o.cluster_scores, o.features, o.limb_variation)
             assert len(d.end_offsets) == (len(d.weights) if variant == "feature-aligned" else 0)
-            shown.append(d.category)
             r, root, pos = bl.step(d.path_states[:, -1], d.weights, d.stopped, sensed_dheading=o.sensed_dheading,
                                    end_offsets=d.end_offsets)
             R.append(r)
@@ -159,12 +158,35 @@ def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, va
     assert len(R) >= len(rot_off) - model.hop_
     np.testing.assert_array_equal(R, rot_off[:len(R)])
     np.testing.assert_array_equal(P, root_off[:len(P)])
-    if variant == "feature-filter":
-        # the published category is the filter's decision: a walk is walking once the filter has settled
-        names = stages.category_names(model)
-        walking = [n for n in names if "walk" in n]
-        assert len(walking) == 1 and shown[-1] == walking[0]
-        assert sum(c == walking[0] for c in shown) >= 0.9 * len(shown)
+
+def test_a_filter_model_publishes_the_category_that_got_the_bonus(shared_data, tmp_path):
+    """category_source="filter": the bonus of 30 masks the other category while the filter is decided, so the
+    best path ends in the published category; eq. 24's variation share (what other models publish) does not
+    follow it on sword playing (hands and legs both move)."""
+    from sparsemocap.model import load_model
+    from sparsemocap.pipeline.training import train_models
+
+    paths = train_models(("02_01", "02_08"), seed=1, methods=(), model_params=FEATURE_FILTER, cache=tmp_path,
+                         data_root=shared_data, log=lambda msg: None)
+    model = load_model(paths["ours"])
+    names = stages.category_names(model)
+    samples = sim.device_samples(sim.load_trial("02_09"), seed=2)
+    sites = list(samples)
+    rec = {s: (T0 + np.round(v.times * 1e9).astype(np.int64), v.accel, v.gyro) for s, v in samples.items()}
+    al = stream.SiteAligner(sites, 60.0)
+    ws = stream.WindowStream(model.length, model.hop_, 60.0, history=model.category_frames)
+    obs, dec = stages.Observer(model), stages.PathDecoder(model)
+    published, of_path = [], []
+    for _, s, i in sim.merged_order(samples, sites):
+        f = al.push(s, rec[s][0][i], rec[s][1][i], rec[s][2][i])
+        for w in ([] if f is None else ws.push(f)):
+            o = obs.observe(w.data, w.gyro_history)
+            d = dec.step(o.cluster, o.cluster_scores, o.features, o.limb_variation)
+            if dec.viterbi.category_filter.log_belief.max() >= np.log(model.category_confidence):  # decided
+                published.append(d.category)
+                of_path.append(names[model.state_category_[d.path_states[0, -1]]])
+    assert len(published) > 50
+    assert published == of_path
 
 
 def test_skeleton_offsets_invert_forward_kinematics(models):
