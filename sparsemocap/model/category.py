@@ -126,6 +126,13 @@ class CategoryDetector(BaseEstimator):
         return bool(np.all(variation < self.stop_ratio * self.site_variation_))
 
 
+def _squared_distances(queries, features) -> np.ndarray:
+    """Squared Euclidean distances (q, n) between query rows and training rows (rounding may give tiny negatives)."""
+    Q = np.asarray(queries, float).reshape(-1, np.shape(features)[1])
+    X = np.asarray(features, float)
+    return (Q**2).sum(1)[:, None] + (X**2).sum(1)[None] - 2.0 * Q @ X.T
+
+
 def knn_category_votes(queries: np.ndarray, features: np.ndarray, categories: np.ndarray, n_categories: int,
                        k: int) -> np.ndarray:
     """Per query, how many of its k nearest training rows (Euclidean) fall in each category.
@@ -143,10 +150,8 @@ def knn_category_votes(queries: np.ndarray, features: np.ndarray, categories: np
     -------
     ndarray of shape (q, n_categories), int
     """
-    Q = np.asarray(queries, float).reshape(-1, np.shape(features)[1])
-    X = np.asarray(features, float)
-    d2 = (Q**2).sum(1)[:, None] + (X**2).sum(1)[None] - 2.0 * Q @ X.T
-    k = int(min(k, len(X)))
+    d2 = _squared_distances(queries, features)
+    k = int(min(k, d2.shape[1]))
     idx = np.argpartition(d2, k - 1, axis=1)[:, :k]
     cat = np.asarray(categories)[idx]
     return np.stack([np.bincount(c, minlength=n_categories) for c in cat])
@@ -225,11 +230,9 @@ def nearest_category_distances(queries: np.ndarray, features: np.ndarray, catego
     ndarray of shape (q, n_categories)
         inf for a category without rows.
     """
-    Q = np.asarray(queries, float).reshape(-1, np.shape(features)[1])
-    X = np.asarray(features, float)
-    d2 = np.maximum((Q**2).sum(1)[:, None] + (X**2).sum(1)[None] - 2.0 * Q @ X.T, 0.0)
+    d2 = np.maximum(_squared_distances(queries, features), 0.0)
     cat = np.asarray(categories)
-    out = np.full((len(Q), n_categories), np.inf)
+    out = np.full((len(d2), n_categories), np.inf)
     for c in np.unique(cat):
         out[:, c] = d2[:, cat == c].min(axis=1)
     return out
