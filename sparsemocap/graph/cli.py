@@ -447,6 +447,9 @@ def register(subparsers) -> None:
         "run", help="run one node executable (ROS 2 style --ros-args)",
         description="Run a node executable in the foreground: sparsemocap run talker --ros-args "
                     "-r __node:=name -r __ns:=/ns -r from:=to -p name:=value --params-file FILE. "
+                    "Several nodes in one process: sparsemocap run component_container --ros-args -r "
+                    "__node:=name --node EXEC [--ros-args ...] --node EXEC [--ros-args ...] (what a launch "
+                    "file's container: entry runs). "
                     "Exit 0 when done or stopped, 78 on a configuration error, 69 without a daemon."))
     p.add_argument("executable", help="name from sparsemocap.nodes.EXECUTABLES (talker, listener, ...)")
     p.add_argument("node_args", nargs=argparse.REMAINDER, help="--ros-args ...")
