@@ -15,7 +15,7 @@ import signal
 import sys
 import time
 
-__all__ = ["register", "run_node", "node_command", "load_executable", "EXIT_CONFIG", "EXIT_NO_DAEMON"]
+__all__ = ["register", "run_node", "node_command", "node_help", "declared_parameters", "load_executable", "EXIT_CONFIG", "EXIT_NO_DAEMON"]
 
 EXIT_CONFIG = 78       # EX_CONFIG: the launcher does not respawn these
 EXIT_NO_DAEMON = 69    # EX_UNAVAILABLE
@@ -114,9 +114,81 @@ def _run_container(argv: list[str]) -> int:
     return 0
 
 
+def declared_parameters(cls) -> list[tuple[str, str, str]]:
+    """``(name, default source, description)`` of each ``declare_parameter("name", ...)`` in ``cls``'s code.
+
+    Read from the class's source (and its bases' up to :class:`Node`), so ``--help`` can list
+    a node's parameters without joining a graph; names that are not literals are skipped.
+    """
+    import ast
+    import inspect
+    import textwrap
+
+    from sparsemocap.graph.node import Node
+
+    found: dict[str, tuple[str, str, str]] = {}
+    for klass in reversed([k for k in cls.__mro__ if issubclass(k, Node) and k is not Node]):
+        try:
+            src = textwrap.dedent(inspect.getsource(klass))
+        except (OSError, TypeError):
+            continue
+        for call in ast.walk(ast.parse(src)):
+            if not (isinstance(call, ast.Call) and isinstance(call.func, ast.Attribute)
+                    and call.func.attr == "declare_parameter" and call.args
+                    and isinstance(call.args[0], ast.Constant) and isinstance(call.args[0].value, str)):
+                continue
+            args = call.args + [kw.value for kw in call.keywords]
+            default = _default_text(ast.get_source_segment(src, args[1]), inspect.getmodule(klass)) if len(args) > 1 else "?"
+            desc = args[2].value if len(args) > 2 and isinstance(args[2], ast.Constant) else ""
+            found[call.args[0].value] = (call.lineno, call.args[0].value, default, str(desc))
+    return [row[1:] for row in sorted(found.values())]
+
+
+def _default_text(expr: str, module) -> str:
+    """A default's value as ``repr`` where it depends only on module names (``float(DEFAULT_X)``), else its code."""
+    try:  # our own source, module-level names only: a local or ``self`` raises and keeps the code text
+        return repr(eval(expr, dict(vars(module))))  # noqa: S307
+    except Exception:
+        return expr
+
+
+def node_help(name: str) -> str:
+    """``run EXEC --help``: how to pass ROS arguments, the executable's documentation and its parameters.
+
+    A node's module docstring is its manual (topics, behaviour), as ``ros2 run PKG EXEC --help``
+    shows the executable's own help; the parameter list comes from the code that declares them.
+    """
+    import inspect
+
+    from sparsemocap.graph.container import CONTAINER_EXECUTABLE, ComponentContainer
+
+    cls = ComponentContainer if name == CONTAINER_EXECUTABLE else load_executable(name)
+    doc = inspect.getdoc(inspect.getmodule(cls)) or inspect.getdoc(cls) or f"{name}: (no documentation)"
+    usage = (f"usage: sparsemocap run {name} [--ros-args] [-r __node:=NAME] [-r __ns:=/NS] [-r FROM:=TO] "
+             "[-p NAME:=VALUE] [--params-file FILE] [--graph ADDRESS]")
+    if name == CONTAINER_EXECUTABLE:
+        usage += " --node EXEC [--ros-args ...] [--node EXEC [--ros-args ...]] ..."
+    text = f"{usage}\n\n{doc}\n"
+    params = declared_parameters(cls) if name != CONTAINER_EXECUTABLE else []
+    if params:
+        width = max(len(f"{n} = {d}") for n, d, _ in params)
+        rows = "\n".join(f"  {f'{n} = {d}':<{width}}  {desc}".rstrip() for n, d, desc in params)
+        text += f"\nparameters (-p NAME:=VALUE, default):\n{rows}\n"
+    return text
+
+
 def _cmd_run(args) -> int:
     _setup_logging(args.log_level)
     argv = list(args.node_args)
+    if any(a in ("-h", "--help") for a in argv):  # values are name:=value, never a bare -h
+        from sparsemocap.graph.names import ConfigurationError
+
+        try:
+            sys.stdout.write(node_help(args.executable))
+        except ConfigurationError as exc:
+            _err(str(exc))
+            return EXIT_CONFIG
+        return 0
     if args.graph:
         argv += ["--graph", args.graph]
     return run_node(args.executable, argv)
