@@ -346,6 +346,21 @@ class _PolyDecoder(_SensedHeading):
         return self.blender.hold(n_frames)
 
 
+def polynomial_design(Z: np.ndarray, powers: np.ndarray) -> np.ndarray:
+    """Every monomial of the rows of ``Z`` (n, d): ``A[i, t] = prod_j Z[i, j] ** powers[t, j]`` (n, T).
+
+    ``powers`` (T, d) is scikit-learn's ``PolynomialFeatures.powers_`` (same columns, same order):
+    one product per row and term, without the transformer's per-call validation, which cost more
+    than the regression itself on the one window a live step predicts from. A row at a time;
+    the whole training set goes through in chunks so degree 2 on ~2000 clips stays small.
+    """
+    out = np.empty((Z.shape[0], powers.shape[0]))
+    chunk = max(1, 2**22 // max(1, powers.size))
+    for i in range(0, Z.shape[0], chunk):
+        out[i : i + chunk] = np.prod(Z[i : i + chunk, None, :] ** powers[None], axis=2)
+    return out
+
+
 class PolynomialBaseline(_Baseline):
     """Pose as a polynomial of the sensor features, SVD least squares (thesis §4).
 
@@ -393,7 +408,13 @@ class PolynomialBaseline(_Baseline):
 
     def _design(self, windows):
         Z = (self.pca_.transform(windows) - self.feature_mean_) / self.feature_scale_
-        return PolynomialFeatures(self.degree).fit_transform(Z)
+        return polynomial_design(Z, self._powers(Z.shape[1]))
+
+    def _powers(self, n_features: int) -> np.ndarray:
+        # fitted models carry powers_; artifacts written before it get it rebuilt once (not per window)
+        if getattr(self, "powers_", None) is None or self.powers_.shape[1] != n_features:
+            self.powers_ = PolynomialFeatures(self.degree).fit(np.zeros((1, n_features))).powers_
+        return self.powers_
 
     def fit(self, takes, y=None):
         self._validate_params()

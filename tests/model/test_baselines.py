@@ -80,3 +80,27 @@ def test_baselines_take_the_same_heading_leak_as_ours():
         t0, t1 = np.unwrap(quat.yaw(r0[:, 0])), np.unwrap(quat.yaw(r1[:, 0]))
         # a sustained turn of ω settles at most ω τ = 0.25 rad off the start heading
         assert abs(t1[-1] - t1[0]) < 0.25 + 1e-9 < abs(t0[-1] - t0[0])
+
+
+def test_polynomial_design_is_every_monomial_in_scikit_learns_order():
+    from sklearn.preprocessing import PolynomialFeatures
+
+    from sparsemocap.model.baselines import polynomial_design
+
+    # by hand: 1, a, b, a², ab, b² for (a, b) = (2, 3)
+    powers = PolynomialFeatures(2).fit(np.zeros((1, 2))).powers_
+    np.testing.assert_array_equal(polynomial_design(np.array([[2.0, 3.0]]), powers), [[1, 2, 3, 4, 6, 9]])
+    Z = np.random.default_rng(0).normal(size=(37, 5))
+    for degree in (1, 2, 3):
+        pf = PolynomialFeatures(degree).fit(Z)
+        np.testing.assert_allclose(polynomial_design(Z, pf.powers_), pf.transform(Z), rtol=1e-13, atol=1e-15)
+
+
+def test_polynomial_artifact_without_powers_still_predicts_the_same(takes):
+    m = PolynomialBaseline(degree=2).fit(takes)
+    window = takes[0].sensors[:10]
+    before = m.predict_frames(window[None])
+    del m.powers_  # as a model saved before powers_ existed
+    after = m.predict_frames(window[None])
+    for a, b in zip(before, after):
+        np.testing.assert_array_equal(a, b)
