@@ -68,10 +68,21 @@ methods:
       # fraction of a frame (training windows up to one hop before/after the clip, feature space) and the
       # frames since the previous observation are played along the training take at the rate that implies
       # (0.5-2x), instead of each clip's last hop frames at the exemplar's speed (playback: clip, the thesis).
-      # (engineer S; the tau -> infinity end is not offered: no leak lost to the gyro leak for every method
-      # on single-motion validation)
+      # (the tau -> infinity end is not offered: no leak lost to the gyro leak for every method on
+      # single-motion validation)
       feature-aligned: {emission: feature, start: uniform, threshold: 0.5, feature_scale: 0.5,
                         heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, playback: aligned}
+      # feature-aligned[tau 0.1] whose paths may also jump (sparsemocap/model/jump.py): each step is a graph edge
+      # with probability (1 - eps) alpha_ij or a jump to any state with eps / n, so the lattice can reach the
+      # nearest clip where no edge leads to it (diagnosed on the validation folds: the time blocks of unseen
+      # phases, where the edge-bound lattice lost to nearest-window retrieval). A change of the HMM, not
+      # post-processing: the baselines have no transitions to relax. eps -> 0 is feature-aligned.
+      feature-jump: {emission: feature, start: uniform, threshold: 0.5, feature_scale: 0.5, heading_tau: 0.1,
+                     heading_source: gyro, playback: aligned, transition_jump: [0.1, 0.5]}
+      # ... with eq. 23's p_threshold 0.4: a second path is blended only when nearly as likely as the best
+      # (on the re-performance folds the 0.2-blend of paths at other phases blurred the pose)
+      feature-jump-sharp: {emission: feature, start: uniform, threshold: 0.5, feature_scale: 0.5, heading_tau: 0.1,
+                           heading_source: gyro, playback: aligned, transition_jump: 0.5, p_threshold: 0.4}
   # lists are candidates, chosen on training data like ours. heading_tau (s) is the same heading leak as
   # ours's blender offers (null = none, the thesis): post-processing any clip player can use, so it is
   # offered to every baseline too (docs/results.md: "Fairness"), with the same values as ours: toward the
@@ -88,7 +99,7 @@ methods:
   # A list of mappings is the union of grids.
   # knn k in {1, 3}: k = 5 and 10 never won validation in this grid's development runs nor in the previous
   # run (pooled k=1 0.581, k=3 0.600, k=5 0.646, k=10 0.752); dropped for time
-  # playback: aligned (engineer S2): tempo-adaptive playback as ours's `feature-aligned` (post-processing any
+  # playback: aligned: tempo-adaptive playback as ours's `feature-aligned` (post-processing any
   # clip player can use, so it is offered to every clip-retrieving baseline; docs/results.md "Fairness"):
   # each retrieved clip (KNN: each of its k windows) is aligned to the observed window to a fraction of a
   # frame and played along its training take at the rate the nearest clip's alignment implies (0.5-2x),

@@ -23,6 +23,7 @@ from .decode import DecodedPaths, WindowedViterbi
 from .graph import ActionGraph
 from .heading import YawRateTracker, site_weights
 from .hmm import ClipHMM, soft_cluster_probabilities
+from .jump import JumpViterbi
 from .reduce import SensorPCA
 
 __all__ = ["ReconstructionModel", "ReconstructionDecoder", "run_stream", "FeatureViterbi", "history_clips"]
@@ -209,6 +210,14 @@ class ReconstructionModel(BaseEstimator):
     category_confidence : float, default=0.5
         ``category_source="filter"``: posterior the filtered category needs to
         get the bonus; below it no category gets one.
+    transition_jump : float or None, default=None
+        ε in (0, 1): each step of a decoded path is a graph edge with
+        probability (1 − ε)·α_ij or a jump to any state with probability ε / n
+        (:class:`~sparsemocap.model.jump.JumpViterbi`), so the lattice can leave
+        the action graph where the observation asks for a clip no edge reaches.
+        None (the thesis): edges only. Needs the exact decoder (no
+        ``candidate_clusters`` / ``max_candidates``), ``prior="carry"``,
+        ``feature_history=0`` and ``category_source="variation"``.
 
     Attributes
     ----------
@@ -266,6 +275,7 @@ class ReconstructionModel(BaseEstimator):
         "stop_ratio": [Interval(Real, 0, 1, closed="both")],
         "category_frames": [Interval(Integral, 2, None, closed="left")],
         "random_state": [Interval(Integral, 0, None, closed="left")],
+        "transition_jump": [Interval(Real, 0, 1, closed="neither"), None],
     }
 
     def __init__(self, length=10, hop=None, variance=0.99, accel_weight=1.0, gyro_weight=1.0, n_clusters=10,
@@ -275,7 +285,7 @@ class ReconstructionModel(BaseEstimator):
                  heading_tau=None, feature_scale=1.0, feature_history=0, category_source="variation",
                  category_neighbors=5, category_memory=6, category_switch=0.0, heading_source="start",
                  heading_sites="ankles", category_dwell=2.0, category_scale=2.0, category_confidence=0.5,
-                 playback="clip"):
+                 playback="clip", transition_jump=None):
         self.length = length
         self.hop = hop
         self.variance = variance
@@ -313,6 +323,7 @@ class ReconstructionModel(BaseEstimator):
         self.category_dwell = category_dwell
         self.category_scale = category_scale
         self.category_confidence = category_confidence
+        self.transition_jump = transition_jump
 
     @classmethod
     def from_config(cls, config: dict, where: str = "config") -> "ReconstructionModel":
@@ -338,6 +349,19 @@ class ReconstructionModel(BaseEstimator):
                              f"emission='feature', got emission={self.emission!r}")
         if self.category_source == "filter":
             switch_probability(self.category_dwell, self.hop_, clips.fps)  # refuses a dwell of one hop or less
+        if self.transition_jump is not None:  # JumpViterbi: the exact carried lattice, without the add-ons
+            unsupported = {k: v for k, v in (("candidate_clusters", self.candidate_clusters),
+                                             ("max_candidates", self.max_candidates))
+                           if v is not None}
+            if self.prior != "carry":
+                unsupported["prior"] = self.prior
+            if self.feature_history:
+                unsupported["feature_history"] = self.feature_history
+            if self.category_source != "variation":
+                unsupported["category_source"] = self.category_source
+            if unsupported:
+                raise ValueError(f"transition_jump={self.transition_jump} decodes exactly with the carried lattice; "
+                                 f"it cannot be combined with {unsupported} (use the defaults)")
         if self.heading_source == "gyro":
             try:
                 site_weights(clips.sensors.shape[2], self.heading_sites)
@@ -444,9 +468,15 @@ class ReconstructionModel(BaseEstimator):
         W = self.pca_.window_shape_[1]
         return YawRateTracker(self.clips_.fps, site_weights(W, getattr(self, "heading_sites", "ankles")))
 
-    def viterbi(self) -> WindowedViterbi:
-        """A fresh :class:`WindowedViterbi` with this model's decoding parameters."""
+    def viterbi(self) -> WindowedViterbi | JumpViterbi:
+        """A fresh :class:`WindowedViterbi` with this model's decoding parameters.
+
+        With ``transition_jump``: a :class:`~sparsemocap.model.jump.JumpViterbi` (same ``reset``/``push``).
+        """
         check_is_fitted(self)
+        if getattr(self, "transition_jump", None) is not None:  # artifacts from before the option: edges only
+            return JumpViterbi(self.hmm_, self.transition_jump, self.window, self.n_paths, self.p_threshold,
+                               self.category_bonus, self.state_category_)
         args = (self.hmm_, self.window, self.n_paths, self.p_threshold, self.category_bonus,
                 self.state_category_, self.candidate_clusters, self.prior, self.max_candidates)
         vote = getattr(self, "category_vote_", None)

@@ -112,7 +112,13 @@ FEATURE_FILTER = {"emission": "feature", "start": "uniform", "threshold": 0.6, "
                   "heading_tau": 1.0, "heading_source": "gyro", "category_source": "filter", "category_bonus": 30.0}
 
 
-@pytest.mark.parametrize("variant", ["thesis", "heading_tau", "feature-gyro", "feature-aligned", "feature-filter"])
+# the paths may also jump off the action graph (transition_jump): the decoder node runs JumpViterbi
+FEATURE_JUMP = {"emission": "feature", "start": "uniform", "threshold": 0.5, "feature_scale": 0.5,
+                "heading_tau": 0.1, "heading_source": "gyro", "playback": "aligned", "transition_jump": 0.5}
+
+
+@pytest.mark.parametrize("variant", ["thesis", "heading_tau", "feature-gyro", "feature-aligned", "feature-filter",
+                                     "feature-jump"])
 def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, variant):
     """The three graph stages, one window at a time, give exactly the offline decoder's poses."""
     from sparsemocap.model import load_model
@@ -123,6 +129,11 @@ def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, va
                              data_root=shared_data, log=lambda msg: None)
         model = load_model(paths["ours"])
         assert len(stages.category_names(model)) == 2
+    elif variant == "feature-jump":
+        paths = train_models(("02_01",), seed=1, methods=(), model_params=FEATURE_JUMP, cache=tmp_path,
+                             data_root=shared_data, log=lambda msg: None)
+        model = load_model(paths["ours"])
+        assert type(model.viterbi()).__name__ == "JumpViterbi"
     elif variant in ("feature-gyro", "feature-aligned"):
         paths = train_models(("02_01",), seed=1, methods=(), model_params=FEATURE_GYRO, cache=tmp_path,
                              data_root=shared_data, log=lambda msg: None)
@@ -149,7 +160,7 @@ def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, va
         for w in ([] if f is None else ws.push(f)):
             o = obs.observe(w.data, w.gyro_history)
             d = dec.step(o.cluster, o.cluster_scores, o.features, o.limb_variation)
-            assert len(d.end_offsets) == (len(d.weights) if variant == "feature-aligned" else 0)
+            assert len(d.end_offsets) == (len(d.weights) if variant in ("feature-aligned", "feature-jump") else 0)
             r, root, pos = bl.step(d.path_states[:, -1], d.weights, d.stopped, sensed_dheading=o.sensed_dheading,
                                    end_offsets=d.end_offsets)
             R.append(r)

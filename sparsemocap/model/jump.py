@@ -1,0 +1,197 @@
+"""Windowed Viterbi whose paths may also jump: a robust transition model (``ReconstructionModel(transition_jump=ε)``).
+
+Why
+---
+The action graph only links clips whose ends meet (§3.6), so a decoded path
+can move only along its edges. When the performer does something the database
+holds only in pieces (on the training data: a time block of a one-trial motion
+held out, ``selection.single_trial: blocks``), the nearest clip is often not
+reachable from the current one, and the lattice keeps a path of worse clips
+that are reachable; a nearest-window retrieval (the KNN and PCA baselines) is
+not bound that way. Measured on the validation folds of ``config/eval.yaml``
+(training data, seed 3; docs/results.md): the single-motion models' pooled
+validation error of ``feature-aligned`` is 0.586 against KNN's 0.568, most of
+it on such blocks (baseball block 3 22.0 vs 19.1 cm, free throw block 3 17.6 vs
+14.7 cm), while on the re-performance folds ours leads.
+
+Model
+-----
+Each step of a path is either a graph edge, with probability (1 − ε)·α_ij
+(eq. 16 scaled), or a jump to any state, with probability ε / n (n states).
+Viterbi over paths with that latent route choice scores
+
+    Z_t(j) = log β_j(o_t) + max( max_i [Z_{t−1}(i) + log α_ij] + log(1 − ε),  max_i Z_{t−1}(i) + log(ε / n) ),
+
+the eq. 20 recursion with a floor: the jump term is one maximum over the
+previous scores, so a step costs the same O(edges) as without it — the sparse
+transition matrix is never densified. A path that follows natural successors
+and edges is kept as before whenever the observation supports it (an edge costs
+log(1 − ε), a jump log(ε / n), several log units more); it leaves the graph only
+when the emission gains more than that. ε → 0 is the thesis's lattice; ε → 1
+forgets the previous step (a per-window nearest-template retrieval with the
+v-path blend). This is a change of the HMM, not post-processing: the baselines
+have no transition model to relax.
+
+Back-pointers (eq. 21) follow the same route choice: the predecessor of j is
+its best graph predecessor when the edge term wins (ties go to the edge),
+else the best state of the previous step.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from .decode import DecodedPaths, select_paths
+from .hmm import ClipHMM, max_product_scores
+
+__all__ = ["JumpViterbi", "jump_scores"]
+
+
+def jump_scores(z_prev: np.ndarray, log_trans_in, epsilon: float) -> tuple[np.ndarray, float]:
+    """The max-product of one step with jumps: per target state the better of the edge and the jump route.
+
+    Parameters
+    ----------
+    z_prev : ndarray of shape (n,)
+        Previous step's log scores (-inf: impossible).
+    log_trans_in : csr_matrix of shape (n, n)
+        Row j holds log α_ij of the edges into j (``ClipHMM.log_trans_in_``).
+    epsilon : float
+        ε in (0, 1), jump probability per step.
+
+    Returns
+    -------
+    best : ndarray of shape (n,)
+        max(max_i [z_prev(i) + log α_ij] + log(1 − ε), max_i z_prev(i) + log(ε / n)).
+    jump : float
+        The jump route's score, max_i z_prev(i) + log(ε / n).
+    """
+    n = len(z_prev)
+    edge = max_product_scores(z_prev, log_trans_in, None) + np.log1p(-epsilon)
+    jump = float(np.max(z_prev)) + np.log(epsilon) - np.log(n)
+    return np.maximum(edge, jump), jump
+
+
+class JumpViterbi:
+    """Exact incremental top-v windowed Viterbi with jumps (module notes), the decoder of ``transition_jump``.
+
+    The same interface and window reading as :class:`~sparsemocap.model.decode.WindowedViterbi`
+    with ``prior="carry"`` and every state scored (no beam): the scores are carried
+    from observation to observation, the v best final states are backtracked over
+    the last m observations, and :func:`~sparsemocap.model.decode.select_paths`
+    keeps paths and gives their eq. 23 weights.
+
+    Parameters
+    ----------
+    hmm : ClipHMM
+        Fitted.
+    epsilon : float
+        ε in (0, 1), jump probability per observation.
+    window, n_paths, p_threshold, category_bonus, state_category :
+        As :class:`~sparsemocap.model.decode.WindowedViterbi`.
+
+    Attributes
+    ----------
+    n_steps_, restarts_, scored_states_, scored_edges_ : int
+        As :class:`~sparsemocap.model.decode.WindowedViterbi` (a restart happens only
+        when no state is possible at the first step).
+    jumps_ : int
+        Steps whose best state was entered by a jump.
+    """
+
+    def __init__(self, hmm: ClipHMM, epsilon: float, window: int = 3, n_paths: int = 3, p_threshold: float = 0.2,
+                 category_bonus: float = 0.0, state_category=None):
+        if not 0 < epsilon < 1:
+            raise ValueError(f"epsilon (transition_jump) must be in (0, 1), got {epsilon}")
+        if window < 1 or n_paths < 1:
+            raise ValueError(f"window and n_paths must be >= 1, got window={window}, n_paths={n_paths}")
+        if not 0 <= p_threshold <= 1:
+            raise ValueError(f"p_threshold must be in [0, 1], got {p_threshold}")
+        if category_bonus and state_category is None:
+            raise ValueError("category_bonus needs state_category")
+        self.hmm = hmm
+        self.epsilon = float(epsilon)
+        self.window = window
+        self.n_paths = n_paths
+        self.p_threshold = p_threshold
+        self.category_bonus = category_bonus
+        self.state_category = None if state_category is None else np.asarray(state_category)
+        self._trans_in = hmm.log_trans_in_
+        self._log_stay = float(np.log1p(-self.epsilon))
+        self._log_jump = float(np.log(self.epsilon) - np.log(hmm.n_states_))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the stream: the next observation starts from the HMM's start distribution."""
+        self._z = None
+        self._history: deque = deque(maxlen=max(self.window - 1, 0))  # previous steps' scores, oldest first
+        self.n_steps_ = 0
+        self.restarts_ = 0
+        self.scored_states_ = 0
+        self.scored_edges_ = 0
+        self.jumps_ = 0
+
+    def _log_likelihood(self, observation, category) -> np.ndarray:
+        ll = np.asarray(self.hmm._log_likelihood(observation, None), float)
+        if not np.any(np.isfinite(ll)):
+            ll = np.zeros(len(ll))  # an observation no state can emit carries no information
+        if category is not None and self.category_bonus:
+            ll = ll + np.where(self.state_category == category, self.category_bonus, 0.0)
+        return ll
+
+    def push(self, observation, category=None) -> DecodedPaths:
+        """Add one observation and decode the window (as ``WindowedViterbi.push``)."""
+        ll = self._log_likelihood(observation, category)
+        n = len(ll)
+        self.scored_states_ += n
+        if self._z is None:
+            z = self.hmm.log_start_ + ll
+            if not np.any(np.isfinite(z)):
+                if self.hmm.start == "first":
+                    self.restarts_ += 1
+                z = ll.copy()
+        else:
+            best, jump = jump_scores(self._z, self._trans_in, self.epsilon)
+            self.scored_edges_ += self._trans_in.nnz
+            z = best + ll
+            self._history.append(self._z)
+            if not self._edge_wins(self._z, int(np.argmax(z)), jump):
+                self.jumps_ += 1
+        z = z - np.max(z)
+        self._z = z
+        self.n_steps_ += 1
+        v = min(self.n_paths, int(np.isfinite(z).sum()))
+        top = np.argsort(-z, kind="stable")[:v]
+        paths = self._backtrack(top)
+        scores = z[top]
+        keep, d = select_paths(scores, self.p_threshold)
+        return DecodedPaths(paths[keep], d, d.copy(), scores[keep])
+
+    def _edge_wins(self, z_prev: np.ndarray, j: int, jump: float) -> bool:
+        """Whether state j's best graph predecessor scores at least the jump route (ties: the edge)."""
+        return self._edge_predecessor(z_prev, j)[1] >= jump
+
+    def _edge_predecessor(self, z_prev: np.ndarray, j: int) -> tuple[int, float]:
+        """Best graph predecessor of j and its route score z(i) + log α_ij + log(1 − ε); (-1, -inf) if none."""
+        T = self._trans_in
+        a, b = T.indptr[j], T.indptr[j + 1]
+        if a == b:
+            return -1, -np.inf
+        vals = z_prev[T.indices[a:b]] + T.data[a:b]
+        k = int(np.argmax(vals))  # first maximum: the lowest predecessor index, as best_predecessors
+        return int(T.indices[a + k]), float(vals[k]) + self._log_stay
+
+    def _backtrack(self, final: np.ndarray) -> np.ndarray:
+        """Paths (v, m') ending in ``final``, oldest first, following each step's winning route."""
+        hist = list(self._history)
+        paths = np.empty((len(final), len(hist) + 1), dtype=np.int64)
+        paths[:, -1] = final
+        for s in range(len(hist) - 1, -1, -1):
+            z_prev = hist[s]
+            jump_to, jump = int(np.argmax(z_prev)), float(np.max(z_prev)) + self._log_jump
+            for r, j in enumerate(paths[:, s + 1]):
+                p, e = self._edge_predecessor(z_prev, int(j))
+                paths[r, s] = p if (p >= 0 and e >= jump) else jump_to
+        return paths

@@ -1,0 +1,153 @@
+"""The windowed Viterbi with jumps (sparsemocap.model.jump) against brute force, and its place in the model."""
+
+import itertools
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from sparsemocap.model import ReconstructionModel
+from sparsemocap.model.artifact import load_model, save_model
+from sparsemocap.model.decode import WindowedViterbi
+from sparsemocap.model.jump import JumpViterbi, jump_scores
+
+NEG = -np.inf
+
+
+class _StubHMM:
+    """Fixed transition matrix and per-step frame log-likelihoods (the observation is the step index)."""
+
+    def __init__(self, trans, log_obs, log_start=None):
+        trans = np.asarray(trans, float)
+        n = len(trans)
+        self.n_states_ = n
+        with np.errstate(divide="ignore"):
+            lt = np.log(trans)
+        nz = trans > 0
+        self.log_trans_ = sp.csr_matrix((lt[nz], np.nonzero(nz)[1], np.r_[0, np.cumsum(nz.sum(1))]), shape=(n, n))
+        self.log_trans_in_ = sp.csr_matrix(self.log_trans_.T)
+        self.log_trans_in_.sort_indices()
+        self.log_obs = np.asarray(log_obs, float)
+        self.start = "uniform"
+        self.log_start_ = np.full(n, -np.log(n)) if log_start is None else np.asarray(log_start, float)
+
+    def _log_likelihood(self, observation, states=None):
+        ll = self.log_obs[int(observation)]
+        return ll if states is None else ll[states]
+
+
+def _brute_force(trans, log_obs, log_start, eps):
+    """Best path over every state sequence; each step scores the better of edge (1-eps)a_ij and jump eps/n."""
+    n = len(trans)
+    with np.errstate(divide="ignore"):
+        step = np.maximum(np.log1p(-eps) + np.log(trans), np.log(eps / n))
+    best, arg = NEG, None
+    for seq in itertools.product(range(n), repeat=len(log_obs)):
+        s = log_start[seq[0]] + log_obs[0][seq[0]]
+        s += sum(step[a, b] + log_obs[t + 1][b] for t, (a, b) in enumerate(zip(seq, seq[1:])))
+        if s > best:
+            best, arg = s, seq
+    return arg
+
+
+def test_jump_scores_is_the_better_route_per_state():
+    trans = np.array([[0.5, 0.5, 0.0], [0.0, 0.2, 0.8], [0.0, 0.0, 1.0]])
+    hmm = _StubHMM(trans, np.zeros((1, 3)))
+    z = np.array([0.0, -1.0, -30.0])
+    eps = 0.1
+    best, jump = jump_scores(z, hmm.log_trans_in_, eps)
+    # by hand: into 0 only from 0 (0.5); into 1 from 0 (0.5) or 1 (0.2); into 2 from 1 (0.8) or 2 (1.0)
+    edge = np.log(0.9) + np.array([np.log(0.5), max(np.log(0.5), -1 + np.log(0.2)), max(-1 + np.log(0.8), -30.0)])
+    assert jump == pytest.approx(np.log(0.1 / 3))
+    np.testing.assert_allclose(best, np.maximum(edge, np.log(0.1 / 3)))
+
+
+@pytest.mark.parametrize("eps", [1e-3, 0.3, 0.9])
+def test_best_path_matches_brute_force(eps):
+    rng = np.random.default_rng(7)
+    # a sparse chain with one dead end: state 3 is reached from 2 only and leads only to itself
+    trans = np.array([[0.6, 0.4, 0.0, 0.0], [0.0, 0.5, 0.5, 0.0], [0.3, 0.0, 0.3, 0.4], [0.0, 0.0, 0.0, 1.0]])
+    log_obs = np.log(rng.dirichlet(np.ones(4), size=5))
+    hmm = _StubHMM(trans, log_obs)
+    dec = JumpViterbi(hmm, eps, window=5, n_paths=1)
+    for t in range(5):
+        paths = dec.push(t)
+    want = _brute_force(trans, log_obs, hmm.log_start_, eps)
+    assert tuple(paths.path_states[0]) == want
+
+
+def test_a_jump_leaves_a_dead_end_only_when_the_observation_pays_for_it():
+    # state 2 has no edge out but to itself; the observations say 2, then 0 (unreachable from 2 by edges)
+    trans = np.array([[0.5, 0.5, 0.0], [0.5, 0.0, 0.5], [0.0, 0.0, 1.0]])
+    strong = np.log(np.array([[0.01, 0.01, 0.98], [0.98, 0.01, 0.01]]))
+    dec = JumpViterbi(_StubHMM(trans, strong), 0.1, window=2, n_paths=1)
+    dec.push(0)
+    p = dec.push(1)
+    assert p.path_states[0].tolist() == [2, 0] and dec.jumps_ == 1
+    # a weak preference (less than the jump's log(eps/n) - log(1-eps) = 3.3 log units) keeps the edge
+    weak = np.log(np.array([[0.01, 0.01, 0.98], [0.6, 0.0, 0.4]]) + 1e-300)
+    dec = JumpViterbi(_StubHMM(trans, weak), 0.1, window=2, n_paths=1)
+    dec.push(0)
+    p = dec.push(1)
+    assert p.path_states[0].tolist() == [2, 2] and dec.jumps_ == 0
+
+
+def test_weights_are_eq23_of_the_top_scores():
+    trans = np.full((3, 3), 1 / 3)
+    log_obs = np.log(np.array([[0.5, 0.3, 0.2]]))
+    p = JumpViterbi(_StubHMM(trans, log_obs), 0.5, n_paths=3, p_threshold=0.0).push(0)
+    # uniform start and a single step: the scores are the frame log-likelihoods
+    np.testing.assert_allclose(p.weights, [0.5, 0.3, 0.2])
+    assert p.states.tolist() == [0, 1, 2]
+
+
+@pytest.fixture(scope="module")
+def fitted(takes):
+    params = dict(emission="feature", start="uniform", threshold=0.5, feature_scale=0.5, n_clusters=4)
+    return params, ReconstructionModel(**params).fit(takes)
+
+
+def test_default_decoder_is_unchanged(fitted):
+    _, m = fitted
+    assert m.get_params()["transition_jump"] is None
+    assert type(m.viterbi()) is WindowedViterbi
+
+
+def test_tiny_jump_decodes_as_the_edge_lattice(fitted, takes):
+    """With eps -> 0 a jump never beats an edge that is possible: the thesis lattice's scores and states.
+
+    The synthetic takes repeat whole cycles, so several states tie exactly; only untied states are compared.
+    """
+    params, m = fitted
+    mj = ReconstructionModel(**params, transition_jump=1e-12).fit(takes)
+    assert isinstance(mj.viterbi(), JumpViterbi)
+    a, b = m.decoder(), mj.decoder()
+    sensors = takes[1].sensors[:200]
+    for i in range(0, 190, m.hop_):
+        a.push(sensors[i : i + m.length], prefix=(i == 0))
+        b.push(sensors[i : i + m.length], prefix=(i == 0))
+        np.testing.assert_allclose(b.last_paths.log_scores, a.last_paths.log_scores, atol=1e-6)
+        z = a.last_paths.log_scores
+        alone = np.ones(len(z), bool)  # scores that tie no other kept score
+        alone[1:] &= np.diff(z) < -1e-6
+        alone[:-1] &= np.diff(z) < -1e-6
+        np.testing.assert_array_equal(b.last_paths.states[alone], a.last_paths.states[alone])
+    assert b.viterbi.jumps_ == 0
+
+
+def test_refuses_beams_and_add_ons(takes):
+    with pytest.raises(ValueError, match="transition_jump=0.5 .*'candidate_clusters'"):
+        ReconstructionModel(emission="feature", start="uniform", n_clusters=4, transition_jump=0.5,
+                            candidate_clusters=2).fit(takes)
+    with pytest.raises(ValueError, match="transition_jump"):
+        ReconstructionModel(transition_jump=1.0).fit(takes)
+
+
+def test_artifact_carries_the_parameter(takes, tmp_path):
+    m = ReconstructionModel(emission="feature", start="uniform", n_clusters=4, transition_jump=0.25).fit(takes)
+    save_model(tmp_path / "m.smc", m)
+    back = load_model(tmp_path / "m.smc")
+    back = back[0] if isinstance(back, tuple) else back
+    assert back.transition_jump == 0.25 and isinstance(back.viterbi(), JumpViterbi)
+    s = takes[0].sensors[:120]
+    np.testing.assert_array_equal(back.reconstruct(s)[0], m.reconstruct(s)[0])
