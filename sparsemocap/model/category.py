@@ -42,12 +42,17 @@ def limb_variation(signal: np.ndarray, fps: float = 60.0) -> np.ndarray:
     if signal.ndim != 3 or signal.shape[-1] not in (3, 4):
         raise ValueError(f"signal must have shape (F, W, 3) gyro or (F, W, 4) orientations, got {signal.shape}")
     if signal.shape[-1] == 3:
-        ang = np.linalg.norm(signal, axis=-1) / fps
+        # |ω| per frame and site (einsum: np.linalg.norm's reshaping costs more than the sum on the live 30 frames)
+        ang = np.sqrt(np.einsum("fwc,fwc->fw", signal, signal))
+        ang /= fps
     else:
         if len(signal) < 2:
             return np.zeros(signal.shape[1])
         ang = quat.angle_between(signal[1:], signal[:-1])
-    return np.sqrt(np.mean(ang**2, axis=0)) if len(ang) else np.zeros(signal.shape[1])
+    if not len(ang):
+        return np.zeros(signal.shape[1])
+    ang *= ang
+    return np.sqrt(ang.sum(axis=0) / len(ang))  # the RMS: np.mean's sum and division without its overhead
 
 
 def limb_variation_shares(signal: np.ndarray, fps: float = 60.0) -> np.ndarray:
@@ -117,8 +122,18 @@ class CategoryDetector(BaseEstimator):
         """:meth:`predict` from a per-site variation (W,) already computed."""
         total = variation.sum()
         s = np.full_like(variation, 100.0 / len(variation)) if total <= 0 else 100.0 * variation / total
-        d = np.nansum(np.abs(self.category_shares_ - s), axis=1)
-        d[np.isnan(self.category_shares_).all(1)] = np.inf
+        shares = self.category_shares_
+        # whether the shares hold NaN (categories without training windows), once per fitted array: the
+        # decoder calls this every observation, and without NaN nansum is the plain sum
+        cache = getattr(self, "_nan_rows", None)
+        if cache is None or cache[0] is not shares:
+            cache = self._nan_rows = (shares, bool(np.isnan(shares).any()), np.isnan(shares).all(1))
+        d = np.abs(shares - s)
+        if cache[1]:
+            d = np.nansum(d, axis=1)
+            d[cache[2]] = np.inf
+        else:
+            d = d.sum(axis=1)
         return int(np.argmin(d))
 
     def stopped_at(self, variation: np.ndarray) -> bool:

@@ -53,17 +53,23 @@ window). The per-cluster candidate lists, their unions and their incoming edges
 are gathered once, so an observation-beam step costs O(candidates × in-degree);
 the exact decode costs O(edges), never O(n²). Recomputing the few back-pointers
 gives the same paths as storing all of them (tests/model/test_decode.py checks
-against brute force).
+against brute force). Each past step keeps the back-pointers found so far (the
+paths of consecutive observations share most of theirs), and the newest ones of
+an exact step are read off the edge values its gather–add–max just computed, so
+a step usually recomputes none. On the mixed CMU model (555 states, 17 k edges)
+the exact step is then about half the gather–add–max and half Python overhead
+of a few dozen small numpy calls.
 """
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
-from .hmm import (ClipHMM, _gather_add_max, best_predecessors, csr_row_positions, max_product_forward,
+from .hmm import (_BLOCK_EDGES, ClipHMM, _gather_add_max, best_predecessors, csr_row_positions, max_product_forward,
                   max_product_scores)
 
 __all__ = ["WindowedViterbi", "DecodedPaths", "select_paths"]
@@ -111,17 +117,26 @@ def select_paths(log_scores: np.ndarray, p_threshold: float) -> tuple[np.ndarray
     d : ndarray
         Normalised probabilities of the kept paths (= eq. 23 weights).
     """
-    z = np.asarray(log_scores, float)
-    p = np.exp(z - z.max())
-    p /= p.sum()
-    keep = [0]
-    for i in range(1, len(p)):
-        if p[i] < p_threshold:
-            break
-        keep.append(i)
-    keep = np.asarray(keep)
-    d = p[keep] / p[keep].sum()
-    return keep, d
+    # v is a handful: plain floats cost less than a dozen numpy calls on 3-element arrays
+    z = np.asarray(log_scores, float).tolist()
+    top = max(z)
+    p = [math.exp(x - top) for x in z]
+    total = sum(p)
+    p = [x / total for x in p]
+    n = 1
+    while n < len(p) and not p[n] < p_threshold:
+        n += 1
+    kept = sum(p[:n])
+    return np.arange(n), np.array([x / kept for x in p[:n]])
+
+
+def _any_finite(a: np.ndarray) -> bool:
+    """``np.any(np.isfinite(a))``, with one reduction when the maximum is finite (the usual case)."""
+    if len(a):
+        top = a.max()
+        if -np.inf < top < np.inf:
+            return True
+    return bool(np.isfinite(a).any())
 
 
 class WindowedViterbi:
@@ -220,6 +235,13 @@ class WindowedViterbi:
         self._scratch = np.full(n, -np.inf)  # dense scores of one past step, for its back-pointers
         self._member = np.zeros(n, dtype=bool)
         self._edge_buf = np.empty(self._trans_in.nnz)
+        # every state has an incoming edge and the edges fit one pass: the exact step is take, add, reduceat
+        # (what max_product_scores does then, without re-deriving the row counts per step)
+        self._one_pass = bool(self._in_count.all()) and self._trans_in.nnz <= 2 * _BLOCK_EDGES
+        if self._one_pass:  # platform-int sources: np.take would convert the CSR's int32 ones at every step
+            self._in_src = self._trans_in.indices.astype(np.intp)
+            self._in_starts = self._trans_in.indptr[:-1].astype(np.intp)
+            self._in_ptr = self._trans_in.indptr.tolist()
         self.reset()
 
     def reset(self) -> None:
@@ -227,7 +249,8 @@ class WindowedViterbi:
         self._z.fill(-np.inf)
         self._z_idx = None  # states holding finite scores in _z (None: none)
         # one entry per lattice step after the first: (previous step's states, their
-        # scores, whether this step restarted) — enough to recompute back-pointers
+        # scores, whether this step restarted, back-pointers found so far {state: predecessor})
+        # — enough to recompute back-pointers; the next steps' backtracks reuse the found ones
         self._history: deque = deque(maxlen=max(self.window - 1, 0))
         self._obs: deque = deque(maxlen=self.window)
         self._cats: deque = deque(maxlen=self.window)
@@ -237,6 +260,7 @@ class WindowedViterbi:
         self.scored_edges_ = 0
         self._prev_top = None
         self._carried = None  # lattice beam: (states, scores) that propagate to the next step
+        self._edges_fresh = False  # _edge_buf holds the last step's z_prev[x] + log α_xj of every edge
 
     def _candidates(self, observation) -> np.ndarray | None:
         """Sorted candidate states of an observation; None for all states."""
@@ -333,6 +357,7 @@ class WindowedViterbi:
         Returns (states scored, their scores, restarted, (states, scores) carried to the next step).
         """
         hmm = self.hmm
+        self._edges_fresh = False
         lattice = self._lattice and not first
         if lattice:
             src, zsrc = self._carried
@@ -353,9 +378,10 @@ class WindowedViterbi:
                     order = np.argsort(merged, kind="stable")
                     cand, ll = merged[order], np.concatenate([ll, ll_x])[order]
         self.scored_states_ += len(cand)
-        if not np.any(np.isfinite(ll)):
+        if not _any_finite(ll):
             ll = np.zeros(len(cand))  # an observation no candidate can emit carries no information
-        ll = ll + self._bonus(cand, category)
+        if category is not None and self.category_bonus:
+            ll = ll + self._bonus(cand, category)
         restarted = first
         if first:
             z_c = hmm.log_start_[cand] + ll
@@ -368,12 +394,15 @@ class WindowedViterbi:
                 # the successors added to the gathered list: scored apart, merged in sorted order
                 if order is not None:
                     best = np.concatenate([best, max_product_scores(self._z, self._trans_in, extra)])[order]
+            elif every and self._one_pass:
+                best = self._scores_all()
             else:
                 best = max_product_scores(self._z, self._trans_in, None if every else cand,
                                           out=self._edge_buf if every else None)
             self.scored_edges_ += len(self._edge_buf) if every else int(self._in_count[cand].sum())
             z_c = best + ll
-        if not np.any(np.isfinite(z_c)):
+        top = z_c.max() if len(z_c) else -np.inf
+        if not (-np.inf < top < np.inf) and not _any_finite(z_c):
             # nothing reachable (or the start state is no candidate): restart here
             if not first or hmm.start == "first":
                 self.restarts_ += 1
@@ -385,7 +414,8 @@ class WindowedViterbi:
                 ll = ll + self._bonus(cand, category)
             z_c = ll.copy()
             restarted = True
-        z_c = z_c - np.max(z_c)
+            top = np.max(z_c)
+        z_c = z_c - top
         if self._lattice:
             keep = self._prune(z_c)
             self._carried = (cand[keep], z_c[keep])
@@ -400,6 +430,27 @@ class WindowedViterbi:
             self._z[cand] = z_c
         self._z_idx = cand
         return cand, z_c, restarted, (cand, z_c)
+
+    def _scores_all(self) -> np.ndarray:
+        """:func:`max_product_scores` of every state from ``_z`` (``_one_pass`` only): same sums, same maxima."""
+        # mode="wrap" (the indices are in range anyway): with mode="raise" numpy buffers ``out``
+        vals = np.take(self._z, self._in_src, out=self._edge_buf, mode="wrap")
+        vals += self._trans_in.data
+        self._edges_fresh = True
+        return np.maximum.reduceat(vals, self._in_starts)
+
+    def _fresh_predecessors(self, targets: list) -> list:
+        """:func:`best_predecessors` of the last step from the edge values :meth:`_scores_all` left in ``_edge_buf``.
+
+        The same sums, the same first maximum (the lowest predecessor index), without recomputing them.
+        """
+        ptr, src, vals = self._in_ptr, self._in_src, self._edge_buf
+        out = []
+        for j in targets:
+            a = ptr[j]
+            k = a + int(vals[a : ptr[j + 1]].argmax())  # every state has an incoming edge (_one_pass)
+            out.append(int(src[k]) if vals[k] > -np.inf else -1)
+        return out
 
     def _clear(self) -> None:
         self._z.fill(-np.inf)
@@ -426,48 +477,62 @@ class WindowedViterbi:
             for t, (o, c) in enumerate(zip(self._obs, self._cats)):
                 cand, z_c, restarted, carried = self._step(o, c, first=(t == 0))
                 if t > 0:
-                    self._history.append((*prev, restarted))
+                    self._history.append((*prev, restarted, {}))
                 prev = carried
         else:
             cand, z_c, restarted, carried = self._step(observation, category, first=(self.n_steps_ == 0))
             if self.n_steps_ > 0:
-                self._history.append((*self._prev_carried, restarted))
+                self._history.append((*self._prev_carried, restarted, {}))
             self._prev_carried = carried
         self.n_steps_ += 1
-        v = min(self.n_paths, int(np.isfinite(z_c).sum()))
-        top = np.argpartition(-z_c, v - 1)[:v] if v < len(z_c) else np.arange(len(z_c))
-        top = top[np.argsort(-z_c[top], kind="stable")][:v]
+        v = min(self.n_paths, int(np.count_nonzero(np.isfinite(z_c))))
+        neg = -z_c
+        top = np.argpartition(neg, v - 1)[:v] if v < len(z_c) else np.arange(len(z_c))  # v of them either way
+        top = top[np.argsort(neg[top], kind="stable")]
         final = cand[top]
         self._prev_top = final if self.prior == "carry" else None
         paths = self._backtrack(final)
         scores = z_c[top]
         keep, d = select_paths(scores, self.p_threshold)
-        return DecodedPaths(paths[keep], d, d.copy(), scores[keep])
+        n = len(keep)  # the kept paths are the best n
+        return DecodedPaths(paths[:n], d, d.copy(), scores[:n])
 
     def _backtrack(self, final: np.ndarray) -> np.ndarray:
         """Paths (v, m') ending in ``final``, oldest first.
 
         Back-pointers (eq. 21) are recomputed from the kept scores of each past
-        step for the visited states only; a restart leaves no pointer, and the
-        path then repeats its oldest known state.
+        step for the visited states only, once per step and state (the paths of
+        consecutive observations share most of theirs); a restart leaves no
+        pointer, and the path then repeats its oldest known state.
         """
-        hist = list(self._history)
-        paths = np.empty((len(final), len(hist) + 1), dtype=np.int64)
-        paths[:, -1] = final
-        alive = np.ones(len(final), dtype=bool)
-        z = self._scratch
+        hist = self._history
+        cur = np.asarray(final).tolist()
+        cols = [cur]  # newest first; the paths are a handful of states per step, so plain lists
+        alive = [True] * len(cur)
         for s in range(len(hist) - 1, -1, -1):
-            prev_cand, prev_z, restarted = hist[s]
+            prev_cand, prev_z, restarted, found = hist[s]
             if restarted:
-                alive[:] = False
-                paths[:, s] = paths[:, s + 1]
+                alive = [False] * len(cur)
+                cols.append(cur)
                 continue
-            if prev_cand is self._all:  # scores of every state: already dense
-                p = best_predecessors(prev_z, self._trans_in, paths[:, s + 1])
-            else:
-                z[prev_cand] = prev_z
-                p = best_predecessors(z, self._trans_in, paths[:, s + 1])
-                z[prev_cand] = -np.inf
-            alive &= p >= 0
-            paths[:, s] = np.where(alive, p, paths[:, s + 1])
+            missing = [j for j in dict.fromkeys(cur) if j not in found]
+            if missing and s == len(hist) - 1 and self._edges_fresh:  # the step just made: its edge values are at hand
+                found.update(zip(missing, self._fresh_predecessors(missing)))
+            elif missing:
+                if prev_cand is self._all:  # scores of every state: already dense
+                    p = best_predecessors(prev_z, self._trans_in, missing)
+                else:
+                    z = self._scratch
+                    z[prev_cand] = prev_z
+                    p = best_predecessors(z, self._trans_in, missing)
+                    z[prev_cand] = -np.inf
+                found.update(zip(missing, p.tolist()))
+            nxt = []
+            for i, j in enumerate(cur):
+                p = found[j]
+                alive[i] = alive[i] and p >= 0
+                nxt.append(p if alive[i] else j)
+            cur = nxt
+            cols.append(cur)
+        paths = np.array(cols[::-1], dtype=np.int64).T.copy()
         return paths

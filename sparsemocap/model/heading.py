@@ -43,8 +43,11 @@ the sensor frame, calibrated and causally low-passed.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from ..motion import quat
 from ..sensors.imu import G0
 
 __all__ = ["vertical_rate", "sensed_yaw_rate", "sensed_heading", "site_weights", "track_up", "YawRateTracker"]
@@ -130,8 +133,6 @@ def track_up(accel: np.ndarray, gyro: np.ndarray, fps: float, up0: np.ndarray | 
     -------
     ndarray of shape (F, W, 3), unit vectors
     """
-    from ..motion import quat
-
     accel = np.asarray(accel, float)
     gyro = np.asarray(gyro, float)
     norm = np.linalg.norm(accel, axis=-1, keepdims=True)
@@ -158,6 +159,17 @@ def track_up(accel: np.ndarray, gyro: np.ndarray, fps: float, up0: np.ndarray | 
 class YawRateTracker:
     """Stream form of :func:`track_up` + :func:`sensed_yaw_rate`: frames in, the body's yaw rate out.
 
+    The same maths as those two functions, frame by frame (tests/model/test_heading.py
+    checks it against them), for the decoder's few new frames per step: only the
+    sites with a non-zero weight are tracked (the others add 0 to the mean), the
+    weights and axes are checked once here, and the per-frame recursion runs on
+    plain floats, each site's up vector a 3-tuple. On the live path's 5 frames
+    × 2 ankles that is about half the vectorised functions' time, whose cost
+    there is a few dozen numpy calls per frame on arrays of 2–4 rows; about half
+    of what remains is the turn matrices (:func:`~sparsemocap.motion.quat.from_rotvec`,
+    :func:`~sparsemocap.motion.quat.to_matrix`). A site with weight 0 is not
+    read at all (a NaN there no longer reaches the mean).
+
     Parameters
     ----------
     fps : float, Hz
@@ -174,17 +186,67 @@ class YawRateTracker:
         self.site_weights = np.asarray(site_weights, float)
         self.axis = None if axis is None else np.asarray(axis, float)
         self.gain = gain
+        w = self.site_weights
+        if w.ndim != 1 or np.any(w < 0) or not w.sum() > 0:
+            raise ValueError(f"site_weights must be W non-negative numbers, not all 0; got {w!r}")
+        if self.axis is not None and self.axis.shape not in ((3,), (len(w), 3)):
+            raise ValueError(f"axis must have shape (3,) or ({len(w)}, 3); got {self.axis.shape}")
+        self._sites = np.flatnonzero(w > 0)
+        self._weights = (w / w.sum())[self._sites].tolist()
+        self._axes = [None] * len(self._sites) if self.axis is None else \
+            np.broadcast_to(self.axis, (len(w), 3))[self._sites].tolist()
         self.reset()
 
     def reset(self) -> None:
-        self._up = None
+        self._up = None  # up (x, y, z) of each weighted site after the last frame
 
     def update(self, frames: np.ndarray) -> np.ndarray:
         """Yaw rate (k,) rad/s of new frames (k, W, 6) (accel m/s², gyro rad/s), oldest first."""
         frames = np.asarray(frames, float)
-        up = track_up(frames[..., :3], frames[..., 3:], self.fps, self._up, self.gain)
-        self._up = up[-1]
-        return sensed_yaw_rate(frames, self.site_weights, up, self.axis)
+        if frames.shape[1:] != (len(self.site_weights), 6):
+            raise ValueError(f"frames must have shape (k, {len(self.site_weights)}, 6) (accel m/s², gyro rad/s); "
+                             f"got {frames.shape}")
+        f = frames[:, self._sites]
+        k = len(f)
+        # the gyro's turn of each frame as a matrix, all at once (the recursion below is plain floats)
+        turn = quat.to_matrix(quat.from_rotvec(-f[..., 3:] / self.fps)).reshape(k, len(self._sites), 9)
+        gain = self.gain / self.fps
+        rate = [0.0] * k
+        ups = []
+        for s, (weight, e) in enumerate(zip(self._weights, self._axes)):
+            u = None if self._up is None else self._up[s]
+            for t, ((ax, ay, az, gx, gy, gz), (r00, r01, r02, r10, r11, r12, r20, r21, r22)) in enumerate(
+                    zip(f[:, s].tolist(), turn[:, s].tolist())):
+                # track_up: the accelerometer's direction, and its correction weight by closeness to 1 g
+                norm = math.sqrt(ax * ax + ay * ay + az * az)
+                d = max(norm, MIN_ACCEL)
+                ax, ay, az = ax / d, ay / d, az / d
+                if u is None:  # the stream's first frame: up is the accelerometer's direction
+                    ux, uy, uz = ax, ay, az
+                else:  # turned by the gyro, pulled toward a, renormalised
+                    ux, uy, uz = u
+                    vx = r00 * ux + r01 * uy + r02 * uz
+                    vy = r10 * ux + r11 * uy + r12 * uz
+                    vz = r20 * ux + r21 * uy + r22 * uz
+                    c = min(max(gain * math.exp(-(((norm - G0) / (0.2 * G0)) ** 2)), 0.0), 1.0)
+                    vx += c * (ax - vx)
+                    vy += c * (ay - vy)
+                    vz += c * (az - vz)
+                    n = math.sqrt(vx * vx + vy * vy + vz * vz)
+                    ux, uy, uz = vx / n, vy / n, vz / n
+                u = (ux, uy, uz)
+                # vertical_rate (ω·û, or the exact heading rate of the axis e), weighted into the mean
+                wu = gx * ux + gy * uy + gz * uz
+                if e is not None:
+                    ex, ey, ez = e
+                    eu = ex * ux + ey * uy + ez * uz
+                    we = gx * ex + gy * ey + gz * ez
+                    wu = wu - eu * (we - wu * eu) / max(1.0 - eu * eu, _MIN_HORIZONTAL)
+                rate[t] += weight * wu
+            ups.append(u)
+        if k:
+            self._up = ups
+        return np.array(rate)
 
     def dheading(self, window: np.ndarray, n_new: int) -> np.ndarray:
         """Sensed heading change (D,) rad into each frame of a window (D, W, 6) whose last ``n_new`` frames are new.

@@ -7,6 +7,8 @@ LDA discriminants.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -197,12 +199,12 @@ def best_predecessors(z_prev: np.ndarray, log_trans_in: sp.csr_matrix, targets: 
     if len(targets) <= 16:
         # a backtrack asks for a few states: one short slice each beats a dozen vectorised passes
         pred = np.full(len(targets), -1, dtype=np.int64)
-        for i, j in enumerate(np.asarray(targets).tolist()):
-            a, b = indptr[j], indptr[j + 1]
+        t = np.asarray(targets, dtype=np.int64)
+        for i, (a, b) in enumerate(zip(indptr[t].tolist(), indptr[t + 1].tolist())):
             if a < b:
                 vals = np.take(z_prev, indices[a:b])
                 vals += data[a:b]
-                k = int(np.argmax(vals))  # first maximum: the lowest predecessor index
+                k = int(vals.argmax())  # first maximum: the lowest predecessor index
                 if vals[k] > NEG_INF:
                     pred[i] = indices[a + k]
         return pred
@@ -562,8 +564,7 @@ class ClipHMM(BaseEstimator):
 
     def _log_likelihood(self, observation, states=None) -> np.ndarray:
         if self.emission == "feature":
-            T = self.templates_ if states is None else self.templates_[states]
-            return feature_log_likelihood(observation, T, self.sigma_)
+            return self._feature_log_likelihood(observation, states)
         if self.emission == "clip":
             z = np.asarray(observation, float)
             P = self.projections_ if states is None else self.projections_[states]
@@ -579,6 +580,45 @@ class ClipHMM(BaseEstimator):
         lin = (self.emission_ if states is None else self.emission_[states]) @ p
         with np.errstate(divide="ignore"):
             return np.log(lin)
+
+    def _feature_log_likelihood(self, observation, states=None) -> np.ndarray:
+        """:func:`feature_log_likelihood` of the templates as ‖x‖² − 2 T·x + ‖T‖² (the decoder's hot path).
+
+        One matrix-vector product instead of an (n, L, r) difference: the
+        Viterbi scores every state per observation, and the product is several
+        times faster. −2 T and the squared template norms are computed once per
+        fitted template array (not stored in the artifact). Equal to the
+        difference form to rounding (~1e-13 relative to the largest of ‖x‖²,
+        ‖T‖²; the features are PCA-centred, so that is the scale of the distances).
+        """
+        T = self.templates_
+        cache = getattr(self, "_feature_cache", None)
+        if cache is None or cache[0] is not T:
+            sq = np.einsum("nlr,nlr->nl", T, T)
+            # × −2 is exact in floating point: (−2 T) @ x is −2 (T @ x) bit for bit
+            cache = self._feature_cache = (T, -2.0 * T.reshape(len(T), -1), sq, sq.sum(axis=1))
+        _, m2t, sq, sq_all = cache
+        x = np.asarray(observation, float)
+        x = x.reshape(-1, T.shape[2]) if x.ndim == 1 else x
+        if x.shape != T.shape[1:]:
+            raise ValueError(f"a feature observation must have shape {T.shape[1:]} (lags, features), got {x.shape}")
+        flat = x.reshape(-1)
+        xx = float(flat @ flat)
+        if math.isfinite(xx):  # every lag observed (a NaN or inf anywhere makes ‖x‖² non-finite)
+            d2 = (m2t if states is None else m2t[states]) @ flat
+            d2 += sq_all if states is None else sq_all[states]
+        else:  # lags not observed yet (stream start): left out for every state alike
+            ok = np.isfinite(x).all(axis=1)
+            xk = x[ok].reshape(-1)
+            xx = float(xk @ xk)
+            Tk = T[:, ok] if states is None else T[states][:, ok]
+            d2 = Tk.reshape(len(Tk), -1) @ xk
+            d2 *= -2.0
+            d2 += sq[:, ok].sum(axis=1) if states is None else sq[states][:, ok].sum(axis=1)
+        d2 += xx
+        np.maximum(d2, 0.0, out=d2)  # a squared distance: no negative rounding residue
+        d2 *= -1.0 / (2.0 * self.sigma_**2)
+        return d2
 
     def observation_clusters(self, observation) -> np.ndarray:
         """Clusters an observation most likely belongs to (for the decoder's candidate states)."""

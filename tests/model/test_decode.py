@@ -230,3 +230,41 @@ def test_blocked_max_product_equals_the_one_pass_kernel_on_a_large_graph():
     np.testing.assert_array_equal(max_product_scores(z, T_in), want)
     targets = np.sort(rng.choice(n, 2500, replace=False))
     np.testing.assert_array_equal(max_product_scores(z, T_in, targets), want[targets])
+
+
+def test_long_stream_backtrack_equals_full_viterbi_over_history():
+    # the backtrack reuses the back-pointers it found at earlier observations and takes the newest ones from the
+    # step's own edge values: over a long stream with a longer window the paths must still be exact Viterbi's
+    hmm = _random_hmm(n=9, seed=21)
+    obs = np.random.default_rng(22).integers(0, 3, 25)
+    dec = WindowedViterbi(hmm, window=4, n_paths=5, p_threshold=0.0)
+    assert dec._one_pass  # every state has a predecessor: the step's one-pass kernel is what is tested
+    for t, o in enumerate(obs):
+        out = dec.push(int(o))
+        log_obs = np.stack([hmm.log_likelihood(int(x)) for x in obs[: t + 1]])
+        _, paths, logp = viterbi_topk(hmm.log_start_, hmm.log_trans_, log_obs, k=5)
+        np.testing.assert_array_equal(out.path_states, paths[:, -min(4, t + 1):])
+        np.testing.assert_allclose(out.log_scores, logp - logp.max(), atol=1e-12)
+
+
+def test_state_without_predecessors_decodes_exactly():
+    # state 0 has no incoming edge (only the start can be in it): the generic kernel, same paths as brute force
+    n, M = 7, 3
+    rng = np.random.default_rng(23)
+    A = rng.random((n, n)) < 0.4
+    A[np.arange(1, n), np.r_[np.arange(2, n), 1]] = True  # a ring over 1..n-1
+    A[0, 1] = True
+    A[:, 0] = False
+    r, c = np.nonzero(A)
+    dist = sp.csr_matrix((rng.random(len(r)) * 0.19, (r, c)), shape=(n, n))
+    disc = rng.random((n, M))
+    hmm = ClipHMM(threshold=0.2, start="uniform").fit(dist, disc / disc.max(1, keepdims=True))
+    dec = WindowedViterbi(hmm, window=3, n_paths=4, p_threshold=0.0)
+    assert not dec._one_pass
+    obs = rng.integers(0, M, 8)
+    for t, o in enumerate(obs):
+        out = dec.push(int(o))
+        log_obs = np.stack([hmm.log_likelihood(int(x)) for x in obs[: t + 1]])
+        _, paths, _ = viterbi_topk(hmm.log_start_, hmm.log_trans_, log_obs, k=4)
+        np.testing.assert_array_equal(out.path_states, paths[:, -min(3, t + 1):])
+    assert 0 not in out.path_states[:, 1:]  # never re-entered

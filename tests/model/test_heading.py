@@ -205,3 +205,28 @@ def test_baselines_follow_a_sensed_turn_with_the_gyro_source(takes, name):
         played[source] = h[-1] - h[0]
     assert abs(played["start"]) < 0.3 * turn * F / FPS  # the leak holds the start heading
     assert played["gyro"] == pytest.approx(turn * F / FPS, rel=0.15)  # the gyros carry the turn
+
+
+def test_tracker_skips_unweighted_sites_and_equals_the_vectorised_functions():
+    # the stream form tracks only the weighted sites, frame by frame in plain floats: it must give what
+    # track_up + sensed_yaw_rate give over all sites, for per-site axes, ω·û (axis None) and any chunking
+    rng = np.random.default_rng(1)
+    F, W = 47, 4
+    s = rng.normal(size=(F, W, 6))
+    s[..., 1] += 9.81
+    s[..., 3:] *= 2.0
+    w = np.array([0.0, 0.3, 0.0, 0.7])
+    axes = rng.normal(size=(W, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    for axis in (axes, None):
+        want = sensed_yaw_rate(s, w, track_up(s[..., :3], s[..., 3:], FPS, gain=3.0), axis)
+        tr = YawRateTracker(FPS, w, axis, gain=3.0)
+        cuts = [0, 1, 8, 13, 20, 20, 33, F]  # uneven chunks, one empty
+        got = np.concatenate([tr.update(s[a:b]) for a, b in zip(cuts[:-1], cuts[1:])])
+        np.testing.assert_allclose(got, want, atol=1e-12)
+    with pytest.raises(ValueError, match=r"frames must have shape \(k, 4, 6\).*got \(3, 2, 6\)"):
+        tr.update(s[:3, :2])
+    with pytest.raises(ValueError, match="site_weights must be"):
+        YawRateTracker(FPS, np.zeros(4))
+    with pytest.raises(ValueError, match=r"axis must have shape \(3,\) or \(4, 3\)"):
+        YawRateTracker(FPS, w, np.ones((2, 3)))

@@ -145,3 +145,31 @@ def test_category_switch_scales_cross_category_edges_then_renormalises():
     np.testing.assert_allclose(T, [[0, 0.2 / 0.225, 0.025 / 0.225], [1, 0, 0], [1, 0, 0]])
     with pytest.raises(ValueError, match="needs state_category"):
         ClipHMM(G, category_switch=1.0).fit(dist, np.zeros((3, 2)))
+
+
+def test_feature_emission_equals_the_summed_squared_differences():
+    # the emission is computed as ‖x‖² − 2 T·x + ‖T‖²: check it against Σ (T − x)² done directly, with templates
+    # off the origin, unobserved lags, state subsets, an observation on a template (distance 0) and a refit
+    rng = np.random.default_rng(3)
+    n, L, r = 40, 3, 5
+    templates = rng.normal(2.0, 1.5, size=(n, L, r))
+    hmm = ClipHMM(emission="feature", feature_history=L - 1, start="uniform").fit(
+        _ring(n), np.zeros((n, 2)), templates=templates, feature_means=rng.normal(size=(2, r)))
+
+    def direct(x, T):
+        ok = np.all(np.isfinite(x), axis=1)
+        return -((T[:, ok] - x[ok]) ** 2).sum(axis=(1, 2)) / (2.0 * hmm.sigma_**2)
+
+    states = np.array([5, 0, 17, 17])
+    for x in [rng.normal(2.0, 1.5, size=(L, r)), templates[7].copy(), np.vstack([rng.normal(size=(1, r)),
+                                                                                 np.full((L - 1, r), np.nan)])]:
+        got = hmm.log_likelihood(x)
+        np.testing.assert_allclose(got, direct(x, templates), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(hmm.log_likelihood(x, states), direct(x, templates[states]), rtol=1e-12, atol=1e-12)
+        assert np.all(got <= 0.0)  # a squared distance never rounds below 0
+    assert hmm.log_likelihood(templates[7])[7] == pytest.approx(0.0, abs=1e-12)
+    # refit on other templates: nothing of the first fit's is reused
+    other = templates[::-1].copy()
+    hmm.fit(_ring(n), np.zeros((n, 2)), templates=other, feature_means=rng.normal(size=(2, r)))
+    x = rng.normal(size=(L, r))
+    np.testing.assert_allclose(hmm.log_likelihood(x), direct(x, other), rtol=1e-12, atol=1e-12)
