@@ -41,7 +41,17 @@ along their training takes at the rate the observations imply (tempo-adaptive
 playback, ``ReconstructionModel(playback="aligned")``; see the section at the end).
 The decoders measure the alignment by :class:`WindowFeatures`, a table of every training
 window's feature built once per decoder, so a step costs a lookup instead of transforming
-``2·hop + 1`` candidate windows per kept path.
+``2·hop + 1`` candidate windows per kept path. Likewise :class:`AlignedBlender` holds every
+take frame's slerp arc to the next frame (:func:`~sparsemocap.motion.quat.slerp_basis`), and
+computes the root motion of only the frames it plays.
+
+Speed
+-----
+A step works on a few paths × ``hop + 1`` frames × J joints, so its cost is the number of
+numpy calls, not their size: the per-step paths avoid repeated validation and copies, use
+the quaternion functions specialised to rotations about +Y (:func:`~sparsemocap.motion.quat.yaw_split`,
+``mul_yaw``, ``rotate_yaw``) and keep the few-frame heading recursion in Python floats
+(bench/bench_decode_ours.py measures them against the previous decoder).
 """
 
 from __future__ import annotations
@@ -53,10 +63,6 @@ from .graph import transition_offset_weights
 
 __all__ = ["Blender", "root_motion", "AlignedBlender", "PlaybackClock", "TakeFrames", "phase_offsets",
            "fractional_nearest", "path_frames", "WindowFeatures", "nearest_on_polylines"]
-
-_Y = np.array([0.0, 1.0, 0.0])
-_XZ = np.array([1.0, 0.0, 1.0])  # root displacement is horizontal; height is set absolutely
-
 
 def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2 * np.pi) - np.pi
@@ -82,13 +88,19 @@ def root_motion(rotations: np.ndarray, root_translation: np.ndarray):
     height : ndarray of shape (n, D)
         Root height, m.
     """
-    h = quat.yaw(rotations[:, :, 0])
-    yaw_q, rest = quat.swing_twist_yaw(rotations[:, :, 0], heading=h)
-    dh = np.zeros_like(h)
-    dh[:, 1:] = _wrap(np.diff(h, axis=1))
-    step = np.zeros_like(root_translation)
-    step[:, 1:] = quat.rotate(quat.conj(yaw_q[:, :-1]), np.diff(root_translation, axis=1))
+    rest, h, dh, step = _root_motion(rotations[:, :, 0], root_translation)
     return rest, dh, step, root_translation[..., 1].copy()
+
+
+def _root_motion(root: np.ndarray, root_translation: np.ndarray):
+    """:func:`root_motion` from the root rotations (n, D, 4) alone; also returns the headings h (n, D), rad."""
+    h, yaw_q, rest = quat.yaw_split(root)
+    dh = np.zeros(h.shape)
+    dh[:, 1:] = _wrap(h[:, 1:] - h[:, :-1])  # np.diff's arithmetic, without its overhead
+    step = np.zeros(root_translation.shape)
+    # the y component is unused (rotate_yaw passes it through; root height is set absolutely)
+    step[:, 1:] = quat.rotate_yaw(quat.conj(yaw_q[:, :-1]), root_translation[:, 1:] - root_translation[:, :-1])
+    return rest, h, dh, step
 
 
 class Blender:
@@ -122,7 +134,6 @@ class Blender:
         self._first_yaw = quat.yaw(self.rotations[:, :, 0])
         self._root_start = np.asarray(root_translation, float)
         self._decays: dict = {}
-        self._identities: dict = {}
         self.reset()
 
     def reset(self, position=None, heading=None) -> None:
@@ -133,22 +144,20 @@ class Blender:
         self._last = None  # last output local pose (J, 4), root as rest rotation
         self._last_root = None
 
-    def _blend(self, states, weights, start: int):
-        """Blended local pose (root as rest) and root motion for clip frames ``start`` … D−1."""
-        states = np.asarray(states)
-        w = np.asarray(weights, float)
+    def _blend(self, states: np.ndarray, w: np.ndarray, start: int):
+        """Blended local pose (root as rest) and root motion for clip frames ``start`` … D−1 (fresh arrays)."""
         R = self.rotations[states, start:]  # (p, f, J, 4), a fresh copy of only the played frames
         R[:, :, 0] = self.rest[states, start:]
         if len(states) == 1:
-            pose = R[0]
-        else:
-            pose = quat.weighted_mean(R, w, axis=0)
+            # one path: its weight normalises to exactly 1, so the weighted sums below are its own rows
+            s = states[0]
+            return R[0], self.dheading[s, start:], self.step_xz[s, start:], self.height[s, start:]
+        pose = quat.weighted_mean(R, w, axis=0)
         wn = w / w.sum()
-        # these (p, D) products keep their original operand layout: matmul's rounding depends on it
-        frames = np.arange(start, self.rotations.shape[1])
-        dh = wn @ self.dheading[states][:, frames]
-        step = np.einsum("p,pfc->fc", wn, self.step_xz[states][:, frames])
-        y = wn @ self.height[states][:, frames]
+        # (p, f) products on C-ordered gathers (the gathers before 2026-12 were not: rounding-level differences)
+        dh = wn @ self.dheading[states, start:]
+        step = np.einsum("p,pfc->fc", wn, self.step_xz[states, start:])
+        y = wn @ self.height[states, start:]
         return pose, dh, step, y
 
     def step(self, states, weights, prefix: bool = False, sensed_dheading=None):
@@ -178,11 +187,13 @@ class Blender:
         D = self.rotations.shape[1]
         first = self._last is None
         start = 0 if (first and prefix) else D - self.hop - 1
-        pose, dh, step, y = self._blend(states, weights, start)
-        best = int(np.asarray(states)[int(np.argmax(weights))])
+        states = np.asarray(states)
+        w = np.asarray(weights, float)
+        pose, dh, step, y = self._blend(states, w, start)
+        best = int(states[int(np.argmax(w))])
         sensed = None if sensed_dheading is None else np.asarray(sensed_dheading, float)[start:]
-        return self.play(pose, dh, step, y, self._root_start[best, start], float(self._first_yaw[best, start]), prefix,
-                         sensed)
+        return self._play(pose, dh, step, y, self._root_start[best, start], float(self._first_yaw[best, start]), prefix,
+                          sensed)
 
     def play(self, pose, dheading, step, height, position0=None, heading0=0.0, prefix: bool = False,
              sensed_dheading=None):
@@ -206,7 +217,12 @@ class Blender:
         sensed_dheading : ndarray of shape (f,), optional
             Gyro-sensed heading change into each frame, rad (see :meth:`step`).
         """
-        pose = np.array(pose, dtype=float)
+        return self._play(np.array(pose, dtype=float), dheading, step, height, position0, heading0, prefix,
+                          sensed_dheading)
+
+    def _play(self, pose, dheading, step, height, position0=None, heading0=0.0, prefix: bool = False,
+              sensed_dheading=None):
+        """:meth:`play` on a ``pose`` the caller hands over (it is changed in place and returned)."""
         first = self._last is None
         if first:
             pos = np.zeros(3) if position0 is None else np.asarray(position0, float).copy()
@@ -222,43 +238,33 @@ class Blender:
             # pose shown last: the generated transition, decaying to identity
             offset = quat.mul(self._last, quat.conj(pose[0]))
             decay = self._decay(len(pose) - 1)
-            k = int(np.count_nonzero(decay))
-            if k:
-                ident = self._identity((k,) + offset.shape[:-1])
-                w = np.broadcast_to(decay[:k, None], ident.shape[:-1])
-                pose[1 : k + 1] = quat.mul(quat.slerp(ident, np.broadcast_to(offset, ident.shape), w), pose[1 : k + 1])
+            if len(decay):
+                # slerp(identity, offset, decay) for the k decaying frames: the arc once per joint
+                pose[1 : len(decay) + 1] = quat.mul(quat.slerp_from_identity(offset, decay), pose[1 : len(decay) + 1])
         # integrate: heading_t = heading_{t-1} + dh_t; pos_t = pos_{t-1} + R(heading_{t-1}) step_t
         heads = self._integrate_heading(head, np.asarray(dheading, float), sensed_dheading)
-        yaw_q = quat.from_axis_angle(_Y, heads)  # elementwise: row t is the heading of frame t
-        moves = quat.rotate(yaw_q[:-1], step[1:]) * _XZ
+        yaw_q = quat.from_yaw(heads)  # elementwise: row t is the heading of frame t
+        moves = quat.rotate_yaw(yaw_q[:-1], step[1:])  # its y is overwritten by the height below
         positions = np.empty((len(pose), 3))
         positions[0] = pos
         np.cumsum(moves, axis=0, out=positions[1:])
         positions[1:] += pos
         positions[:, 1] = height
-        rot = pose.copy()
-        rot[:, 0] = quat.mul(yaw_q, pose[:, 0])
         emit_from = 0 if (first and prefix) else 1
         self._pos, self._heading = positions[-1].copy(), float(heads[-1])
-        self._last = pose[-1]
+        self._last = pose[-1].copy()  # root as rest rotation, before the heading is put on below
         self._last_root = positions[-1].copy()
-        self._last_rot = rot[-1]
-        return rot[emit_from:], positions[emit_from:]
+        pose[:, 0] = quat.mul_yaw(yaw_q, pose[:, 0])
+        self._last_rot = pose[-1]
+        return pose[emit_from:], positions[emit_from:]
 
     def _decay(self, n_frames: int) -> np.ndarray:
-        """Cached :func:`transition_offset_weights` (the same few frame counts every step)."""
+        """Cached nonzero head (k, 1) of :func:`transition_offset_weights` (the same few frame counts every step)."""
         d = self._decays.get(n_frames)
         if d is None:
-            d = self._decays[n_frames] = transition_offset_weights(n_frames, self.transition_frames)
+            d = transition_offset_weights(n_frames, self.transition_frames)
+            d = self._decays[n_frames] = d[: int(np.count_nonzero(d)), None]
         return d
-
-    def _identity(self, shape: tuple) -> np.ndarray:
-        """Cached identity quaternions of ``shape + (4,)`` (read only)."""
-        q = self._identities.get(shape)
-        if q is None:
-            q = self._identities[shape] = quat.identity(shape)
-            q.flags.writeable = False
-        return q
 
     def _integrate_heading(self, head: float, dheading: np.ndarray, sensed: np.ndarray | None = None) -> np.ndarray:
         """Headings (f,) rad from frame 0's ``head`` and the changes ``dheading[1:]``.
@@ -271,28 +277,27 @@ class Blender:
         """
         if self.heading_tau is None:
             return head + np.concatenate([[0.0], np.cumsum(dheading[1:])])
-        a = np.exp(-1.0 / self.heading_tau)
+        # a few frames: the recursion in Python floats (the same IEEE arithmetic as numpy's scalars, less overhead)
+        a = float(np.exp(-1.0 / self.heading_tau))
         ref = self._heading_ref
+        dh = dheading.tolist()
+        heads = [head]
+        e = float(_wrap(np.array(head - ref)))
         if sensed is not None:
             sensed = np.asarray(sensed, float)
             if sensed.shape != dheading.shape:
                 raise ValueError(f"sensed_dheading has shape {sensed.shape}, the played frames' heading changes {dheading.shape}")
-            heads = np.empty(len(dheading))
-            e = _wrap(np.array(head - ref))
-            heads[0] = head
-            for t in range(1, len(dheading)):
-                ref = ref + sensed[t]
-                e = a * (e + dheading[t] - sensed[t])
-                heads[t] = ref + e
+            sn = sensed.tolist()
+            for t in range(1, len(dh)):
+                ref = ref + sn[t]
+                e = a * (e + dh[t] - sn[t])
+                heads.append(ref + e)
             self._heading_ref = ref
-            return heads
-        heads = np.empty(len(dheading))
-        e = _wrap(np.array(head - ref))
-        heads[0] = head
-        for t in range(1, len(dheading)):
-            e = a * (e + dheading[t])
-            heads[t] = ref + e
-        return heads
+            return np.array(heads)
+        for t in range(1, len(dh)):
+            e = a * (e + dh[t])
+            heads.append(ref + e)
+        return np.array(heads)
 
     def hold(self, n_frames: int | None = None):
         """Repeat the last output pose (a stop, thesis §3.9); shapes as :meth:`step`."""
@@ -373,9 +378,10 @@ class TakeFrames:
         """
         take = np.asarray(take, dtype=np.int64)[:, None]
         L = self.length[take]
-        x = np.clip(np.asarray(x, float), 0.0, L - 1)
+        # minimum(maximum(.)) is np.clip's arithmetic without its overhead (this runs at every aligned step)
+        x = np.minimum(np.maximum(np.asarray(x, float), 0.0), L - 1)
         i0 = np.minimum(np.floor(x).astype(np.int64), np.maximum(L - 2, 0))
-        w = np.clip(x - i0, 0.0, 1.0)
+        w = np.minimum(np.maximum(x - i0, 0.0), 1.0)
         b = self.base[take]
         return b + i0, b + np.minimum(i0 + 1, L - 1), w
 
@@ -734,6 +740,15 @@ class AlignedBlender(Blender):
         self.start = np.asarray(start, dtype=np.int64)
         self.take_rotations = take_rotations
         self.take_root = take_root
+        # every take frame with the slerp arc to the next frame (the pairs TakeFrames.index returns: row r and
+        # r + 1, or r itself at a take's last frame), precomputed: (N, J, 9) = frame, arc direction, arc angle
+        # (quat.slerp_basis), so a step gathers once and does only the t-dependent part of a slerp
+        R = take_rotations.frames
+        nxt = np.arange(len(R)) + 1
+        last = (take_rotations.base + take_rotations.length - 1)[take_rotations.length > 0]
+        nxt[last] = last
+        v, theta = quat.slerp_basis(R, R[nxt])
+        self._arcs = np.concatenate([R, v, theta], axis=-1)
 
     @property
     def started(self) -> bool:
@@ -746,10 +761,11 @@ class AlignedBlender(Blender):
         t = self.take[states]
         x = self.start[states][:, None] + np.asarray(frames, float)
         a, b, w = self.take_rotations.index(t, x)
-        R = self.take_rotations.frames
-        wq = np.broadcast_to(w[..., None], a.shape + R.shape[1:2])
-        rot = quat.slerp(R[a], R[b], wq)
-        rot = np.where((w == 0)[..., None, None], R[a], rot)  # whole frames exactly
+        arc = self._arcs[a]  # (p, f, J, 9): the frames before each position and their arcs to the next ones
+        rot = quat.slerp_along(arc[..., :4], arc[..., 4:8], arc[..., 8:], w[..., None])
+        whole = w == 0
+        if whole.any():
+            rot[whole] = arc[whole][..., :4]  # whole frames exactly
         T = self.take_root.frames
         root = (1.0 - w)[..., None] * T[a] + w[..., None] * T[b]
         return rot, root
@@ -775,11 +791,15 @@ class AlignedBlender(Blender):
         w = np.asarray(weights, float)
         rot, root = self.frames_at(states, frames)
         best = int(np.argmax(w))
-        heading0 = float(quat.yaw(rot[best, 0, 0]))  # used on a first call only, as step's clip heading
-        rest, dh, step, y = root_motion(rot, root)
-        rot[:, :, 0] = rest
-        pose = rot[0] if len(w) == 1 else quat.weighted_mean(rot, w, axis=0)
-        wn = w / w.sum()
+        # root motion of only the played frames (those of the paths' fractional positions)
+        rot[:, :, 0], h, dh, step = _root_motion(rot[:, :, 0], root)
+        heading0 = float(h[best, 0])  # used on a first call only, as step's clip heading
         sensed = None if sensed_dheading is None else np.asarray(sensed_dheading, float)[-rot.shape[1]:]
-        return self.play(pose, wn @ dh, np.einsum("p,pfc->fc", wn, step), wn @ y, root[best, 0], heading0, prefix,
-                         sensed)
+        if len(w) == 1:
+            # one path: its weight normalises to exactly 1, so the weighted sums are its own rows
+            return self._play(rot[0], dh[0], step[0], root[0, :, 1], root[0, 0], heading0, prefix, sensed)
+        pose = quat.weighted_mean(rot, w, axis=0)
+        wn = w / w.sum()
+        # the (p, f) products on C-ordered operands, as root_motion returns them: matmul's rounding depends on it
+        return self._play(pose, wn @ dh, np.einsum("p,pfc->fc", wn, step), wn @ np.ascontiguousarray(root[..., 1]),
+                          root[best, 0], heading0, prefix, sensed)

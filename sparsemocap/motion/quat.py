@@ -12,7 +12,13 @@ import numpy as np
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
 _CONJ = np.array([1.0, -1.0, -1.0, -1.0])
+_YZWX, _YZWX_SIGN = np.array([2, 3, 0, 1]), np.array([1.0, -1.0, -1.0, 1.0])  # yaw_split's partner terms
 _AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
+
+
+def _shape(a: tuple, b: tuple) -> tuple:
+    """``np.broadcast_shapes(a, b)``, without its cost when the shapes are equal (the common case)."""
+    return a if a == b else np.broadcast_shapes(a, b)
 
 
 def identity(shape: tuple[int, ...] = ()) -> np.ndarray:
@@ -47,7 +53,7 @@ def mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
     # written into one preallocated array: np.stack of four temporaries cost more on the live path's small arrays
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out = np.empty(_shape(a.shape, b.shape))
     out[..., 0] = aw * bw - ax * bx - ay * by - az * bz
     out[..., 1] = aw * bx + ax * bw + ay * bz - az * by
     out[..., 2] = aw * by - ax * bz + ay * bw + az * bx
@@ -66,7 +72,7 @@ def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     tx = 2.0 * (y * vz - z * vy)
     ty = 2.0 * (z * vx - x * vz)
     tz = 2.0 * (x * vy - y * vx)
-    out = np.empty(np.broadcast_shapes(q.shape[:-1], v.shape[:-1]) + (3,))
+    out = np.empty(_shape(q.shape[:-1], v.shape[:-1]) + (3,))
     out[..., 0] = vx + w * tx + (y * tz - z * ty)
     out[..., 1] = vy + w * ty + (z * tx - x * tz)
     out[..., 2] = vz + w * tz + (x * ty - y * tx)
@@ -218,6 +224,70 @@ def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:
     return q / np.sqrt((q * q).sum(axis=-1, keepdims=True))
 
 
+def slerp_basis(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The arc from ``a`` to ``b`` (shortest), for :func:`slerp_along` at many ``t``.
+
+    ``slerp(a, b, t) = a·cos(tθ) + v·sin(tθ)`` with θ the arc's angle (half the
+    rotation angle between them) and ``v`` the unit quaternion orthogonal to ``a``
+    in the plane of ``a`` and ``±b``. Computing them once saves the per-``t`` work of
+    :func:`slerp` when the same pairs are interpolated again and again (a take's
+    consecutive frames, a transition offset's decaying fractions). θ = atan2(|v'|, a·b),
+    v' = b − (a·b)·a, is accurate at every angle, so no linear fallback is needed.
+
+    Parameters
+    ----------
+    a, b : ndarray of shape (..., 4)
+        Unit quaternions.
+
+    Returns
+    -------
+    v : ndarray of shape (..., 4)
+        Unit and orthogonal to ``a`` up to rounding over sin θ (for ``b`` within rounding of
+        ``±a`` any direction, its weight sin(tθ) being at rounding level too; 0 where
+        ``b − (a·b)·a`` is exactly 0).
+    theta : ndarray of shape (..., 1), rad
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    d = (a * b).sum(axis=-1, keepdims=True)
+    b = np.where(d < 0, -1.0, 1.0) * b
+    d = np.abs(d)
+    v = b - d * a
+    s = np.sqrt((v * v).sum(axis=-1, keepdims=True))
+    return v / np.where(s > 0, s, 1.0), np.arctan2(s, d)
+
+
+def slerp_along(a: np.ndarray, v: np.ndarray, theta: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """:func:`slerp` from :func:`slerp_basis`'s ``v``, ``theta``: a·cos(tθ) + v·sin(tθ), normalised.
+
+    ``t`` broadcasts with the quaternions' leading shape (as :func:`slerp`'s); equal to
+    :func:`slerp` up to rounding.
+    """
+    tt = np.asarray(t, dtype=float)[..., None] * theta
+    q = a * np.cos(tt) + v * np.sin(tt)
+    return q / np.sqrt((q * q).sum(axis=-1, keepdims=True))
+
+
+def slerp_from_identity(q: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """``slerp(identity, q, t)``, the fraction ``t`` of rotation ``q``, ``t`` broadcasting with ``q[..., 0]``.
+
+    :func:`slerp_basis` from the identity then :func:`slerp_along`, without multiplying
+    the identity's zero components (the same roundings): the arc once per ``q`` for all
+    its ``t`` (a transition offset's decaying fractions).
+    """
+    q = np.asarray(q, dtype=float)
+    d = q[..., :1]  # identity · q
+    v = np.where(d < 0, -1.0, 1.0) * q
+    d = np.abs(d)
+    v[..., :1] = 0.0  # q − (identity · q)·identity
+    s = np.sqrt((v * v).sum(axis=-1, keepdims=True))
+    v = v / np.where(s > 0, s, 1.0)
+    tt = np.asarray(t, dtype=float)[..., None] * np.arctan2(s, d)
+    out = v * np.sin(tt)
+    out[..., :1] += np.cos(tt)
+    return out / np.sqrt((out * out).sum(axis=-1, keepdims=True))
+
+
 def weighted_mean(q: np.ndarray, weights: np.ndarray, axis: int = 0) -> np.ndarray:
     """Weighted average rotation of quaternions along ``axis`` (Markley et al. 2007).
 
@@ -256,6 +326,10 @@ def weighted_mean(q: np.ndarray, weights: np.ndarray, axis: int = 0) -> np.ndarr
     1e-15·λ₁/(λ₁ − λ₂) (tests/motion/test_quat_mean.py); where λ₁ = λ₂ the mean
     is not unique and either answer is one.
     """
+    q = np.asarray(q, dtype=float)
+    w = np.asarray(weights, dtype=float)
+    if w.ndim == 1 and q.ndim >= 2 and axis % q.ndim == 0 and len(w) == len(q) <= 3:
+        return _shared_weights_mean(q, w)
     q, w = _mean_operands(q, weights, axis, broadcast=False)
     n = q.shape[-2]
     if n > 3:
@@ -284,6 +358,30 @@ def weighted_mean(q: np.ndarray, weights: np.ndarray, axis: int = 0) -> np.ndarr
     sign = np.sign((mean * ref).sum(axis=0))
     mean = mean * np.where(sign == 0, 1.0, sign)
     return np.ascontiguousarray(mean.T).reshape(batch + (4,))
+
+
+def _shared_weights_mean(q: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """:func:`weighted_mean` along axis 0 of ``q`` (n ≤ 3, ..., 4) with one weight per input ``w`` (n,) (the blender's case).
+
+    The same arithmetic as the general path, without its axis moves and per-element gathers.
+    """
+    wl = w.tolist()  # n <= 3 numbers: checked in Python (a NaN makes the sum NaN, which is refused)
+    if not (min(wl) >= 0 and sum(wl) > 0):
+        raise ValueError("blend weights must be non-negative with a positive sum; got a smallest weight of "
+                         f"{w.min():g} and a sum of {w.sum():g}")
+    n = len(q)
+    x = np.ascontiguousarray(q.reshape(n, -1, 4).transpose(0, 2, 1))  # component-major (n, 4, B)
+    wt = w[:, None]
+    if n == 1:
+        mean = x[0]
+    elif n == 2:
+        mean = _principal_2(x, wt)
+    else:
+        mean = _principal_3(x, wt)
+    mean = mean / np.sqrt((mean * mean).sum(axis=0))
+    # into the heaviest input's hemisphere (sign 0 keeps the sign, as the general path's np.sign does)
+    mean = mean * np.where((mean * x[wl.index(max(wl))]).sum(axis=0) < 0, -1.0, 1.0)
+    return np.ascontiguousarray(mean.T).reshape(q.shape[1:])
 
 
 def _weighted_mean_eigh(q: np.ndarray, weights: np.ndarray, axis: int = 0) -> np.ndarray:
@@ -367,7 +465,7 @@ def _principal_3(x: np.ndarray, w: np.ndarray) -> np.ndarray:
     p = np.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * (k01 * k01 + k02 * k02 + k12 * k12)) / 6.0)
     safe = np.where(p > 0, p, 1.0)  # p = 0: K = mI, every vector is an eigenvector
     det = b00 * (b11 * b22 - k12 * k12) - k01 * (k01 * b22 - k12 * k02) + k02 * (k01 * k12 - b11 * k02)
-    r = np.clip(det / (2.0 * safe**3), -1.0, 1.0)
+    r = np.minimum(np.maximum(det / (2.0 * safe**3), -1.0), 1.0)  # np.clip's arithmetic, without its overhead
     lam = m + 2.0 * p * np.cos(np.arccos(r) / 3.0)
     u0, u1, u2 = _adjugate_column(k, lam)
     # one inverse-iteration step at the Rayleigh quotient removes the rounding of the trigonometric λ
@@ -382,8 +480,78 @@ def _principal_3(x: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 def yaw(q: np.ndarray) -> np.ndarray:
     """Heading angle (rad) about world +Y of the rotated +Z axis (Y up, as CMU)."""
-    fwd = rotate(q, np.array([0.0, 0.0, 1.0]))
-    return np.arctan2(fwd[..., 0], fwd[..., 2])
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    # the x and z components of rotate(q, (0, 0, 1)), written out (the same roundings); + 0.0 turns a -0 into
+    # +0 as rotate's leading 0 + ... does (atan2(±0, x < 0) is ±π)
+    return np.arctan2(2.0 * (w * y + x * z) + 0.0, 1.0 - 2.0 * (x * x + y * y))
+
+
+def from_yaw(angle: np.ndarray) -> np.ndarray:
+    """Rotation by ``angle`` (rad) about +Y, (..., 4): ``from_axis_angle((0, 1, 0), angle)`` without the general axis."""
+    half = 0.5 * np.asarray(angle, dtype=float)
+    q = np.zeros(half.shape + (4,))
+    q[..., 0] = np.cos(half)
+    q[..., 2] = np.sin(half)
+    return q
+
+
+def mul_yaw(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """:func:`mul` for ``a`` a rotation about +Y (x = z = 0, e.g. :func:`from_yaw`; x, z are not read), broadcasting.
+
+    The same roundings as :func:`mul` (its terms in ``a``'s x and z are zero), in half the operations.
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    c, s = a[..., 0], a[..., 2]
+    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    out = np.empty(_shape(a.shape, b.shape))
+    out[..., 0] = c * bw - s * by
+    out[..., 1] = c * bx + s * bz
+    out[..., 2] = c * by + s * bw
+    out[..., 3] = c * bz - s * bx
+    return out
+
+
+def rotate_yaw(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """:func:`rotate` for ``q`` a rotation about +Y (x = z = 0; x, z are not read), broadcasting; y passes unchanged.
+
+    The same roundings as :func:`rotate` (its terms in ``q``'s x and z are zero).
+    """
+    q = np.asarray(q, dtype=float)
+    v = np.asarray(v, dtype=float)
+    w, y = q[..., 0], q[..., 2]
+    vx, vz = v[..., 0], v[..., 2]
+    tx = 2.0 * (y * vz)
+    tz = -2.0 * (y * vx)
+    out = np.empty(_shape(q.shape[:-1], v.shape[:-1]) + (3,))
+    out[..., 0] = vx + w * tx + y * tz
+    out[..., 1] = v[..., 1]
+    out[..., 2] = vz + w * tz - y * tx
+    return out
+
+
+def yaw_split(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`yaw` and :func:`swing_twist_yaw` of ``q`` in one pass (the same roundings, fewer operations).
+
+    Returns
+    -------
+    heading : ndarray of q's shape without the last axis, rad
+    yaw_q, rest : ndarray of q's shape
+        ``q = mul(yaw_q, rest)``, ``yaw_q`` the rotation by ``heading`` about +Y.
+    """
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    h = np.arctan2(2.0 * (w * y + x * z) + 0.0, 1.0 - 2.0 * (x * x + y * y))  # as yaw
+    half = 0.5 * h
+    c, s = np.cos(half), np.sin(half)
+    yaw_q = np.zeros(q.shape)
+    yaw_q[..., 0] = c
+    yaw_q[..., 2] = s
+    # mul_yaw(conj(yaw_q), q) = (c·w + s·y, c·x − s·z, c·y − s·w, c·z + s·x), as whole-quaternion operations
+    # (the same roundings; fewer numpy calls on the few-frame arrays of a decoding step)
+    rest = c[..., None] * q + s[..., None] * (q[..., _YZWX] * _YZWX_SIGN)
+    return h, yaw_q, rest
 
 
 def swing_twist_yaw(q: np.ndarray, heading: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -393,8 +561,8 @@ def swing_twist_yaw(q: np.ndarray, heading: np.ndarray | None = None) -> tuple[n
     """
     q = np.asarray(q, dtype=float)
     h = yaw(q) if heading is None else heading
-    yaw_q = from_axis_angle(np.array([0.0, 1.0, 0.0]), h)
-    return yaw_q, mul(conj(yaw_q), q)
+    yaw_q = from_yaw(h)
+    return yaw_q, mul_yaw(conj(yaw_q), q)
 
 
 def make_continuous(q: np.ndarray, axis: int = 0) -> np.ndarray:
