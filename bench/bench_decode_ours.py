@@ -94,10 +94,16 @@ for k, n in enumerate(names):
 
 old_model_pkg, base_sha = import_commit(args.base)
 new_model_pkg = sparsemocap.model
-# parameters the old commit does not know are left out of its models (and named in the output)
+# old against new on the same decoder: parameters the old commit does not know are left out of both (and
+# named in the output); today's models with them are timed on their own rows ("as chosen", below)
 old_sig = inspect.signature(old_model_pkg.ReconstructionModel).parameters
 dropped = sorted(k for k in params if k not in old_sig)
 old_params = {k: v for k, v in params.items() if k in old_sig}
+# the mixed model's own choice on training data (docs/results.md): the category filter, aligned playback
+mixed_cfg = cfg["mixed"]["variants"]["feature-filter-aligned"]
+mixed_params = {**{k: v for k, v in mixed_cfg.items() if not isinstance(v, list)}, "heading_tau": 1.0}
+chosen = {"aligned: new, as chosen (config/train.yaml)": params} if dropped else {}
+chosen["aligned: new, mixed model's choice (feature-filter-aligned, tau 1 s)"] = mixed_params
 
 
 def run_pass(model):
@@ -168,11 +174,16 @@ def pct(x, q):
 with threadpool_limits(1):
     models, fit_s = {}, {}
     for playback in ("clip", "aligned"):
-        for label, pkg, prm in (("old", old_model_pkg, old_params), ("new", new_model_pkg, params)):
+        for label, pkg in (("old", old_model_pkg), ("new", new_model_pkg)):
             t0 = time.perf_counter()
-            models[f"{playback}: {label}"] = pkg.ReconstructionModel(**{**prm, "playback": playback}).fit(takes)
+            models[f"{playback}: {label}"] = pkg.ReconstructionModel(**{**old_params, "playback": playback}).fit(takes)
             fit_s[f"{playback}: {label}"] = round(time.perf_counter() - t0, 2)
+    for label, prm in chosen.items():
+        t0 = time.perf_counter()
+        models[label] = new_model_pkg.ReconstructionModel(**prm).fit(takes)
+        fit_s[label] = round(time.perf_counter() - t0, 2)
     mods = {"old": package_of(old_model_pkg), "new": package_of(new_model_pkg)}
+    mods.update({label: mods["new"] for label in chosen})
     order = list(models)
     load_before = os.getloadavg()[0]
     runs = {k: ([], [], []) for k in order}
@@ -198,7 +209,7 @@ with threadpool_limits(1):
         acc = {k: [] for k in order}
         for rep in range(max(1, args.passes)):
             for k in (order if rep % 2 == 0 else order[::-1]):
-                acc[k].append(stage_times(models[k], mods[k.split(": ")[1]]))
+                acc[k].append(stage_times(models[k], mods[k if k in chosen else k.split(": ")[1]]))
         # each stage's smallest mean per step over the passes: the pass least disturbed by other processes
         stages = {k: {s: round(float(np.min([r.get(s, 0.0) for r in v])), 1) for s in dict.fromkeys(x for r in v for x in r)}
                   for k, v in acc.items()}
@@ -214,7 +225,8 @@ for k, (wall, cpu, paths) in runs.items():
                "best_of_runs_cpu_p99_ms": pct(best, 99),
                "multi_path_cpu_p50_ms": pct(c[multi], 50), "multi_path_cpu_p99_ms": pct(c[multi], 99),
                "single_path_cpu_p50_ms": pct(c[p == 1], 50)}
-res = {"base": base_sha, "params": params, "params_unknown_to_base": dropped,
+res = {"base": base_sha, "params": old_params, "params_unknown_to_base": dropped,
+       "chosen_params": {k: v for k, v in chosen.items()},
        "states": int(models["clip: new"].hmm_.n_states_), "passes": args.passes, "fit_s": fit_s,
        "load_before": round(load_before, 2), "load_after": round(load_after, 2), "variants": rows,
        "reconstruction_max_abs_diff_old_vs_new": diffs, "reconstructed_frames": frames, "stage_cpu_us_per_step": stages}
@@ -233,8 +245,10 @@ md = [f"# Decode step of the evaluated `ours`: the decoder at {base_sha[:7]} (ol
       "best of runs = the p99 over steps of each step's fastest run (the same windows are decoded in every run). "
       f"Old = the whole `sparsemocap` package at {base_sha[:7]} (`git archive`, imported under another name), fitted on "
       "the same takes with the same parameters"
-      + (f" except {dropped}, which it does not know" if dropped else "")
-      + f". Load average (1 min) {res['load_before']} before, {res['load_after']} after (2 shared cores).", "",
+      + (f" (config/train.yaml's except {dropped}, which the old commit does not know)" if dropped else "")
+      + ". The `as chosen` rows: today's decoder with the parameters each model was chosen with"
+      + (f" (config/train.yaml's, with {dropped}; on the mixed data at G 0.35)" if dropped else "")
+      + f", and the mixed model's own choice {mixed_params}. Load average (1 min) {res['load_before']} before, {res['load_after']} after (2 shared cores).", "",
       "| variant | " + " | ".join(c.replace("_", " ") for c in cols) + " |",
       "|---|" + "---:|" * len(cols)]
 for k, r in rows.items():

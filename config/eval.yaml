@@ -159,7 +159,7 @@ mixed:
     feature-filter: {emission: feature, start: uniform, threshold: 0.6, feature_scale: 0.5, heading_tau: [0.001, 0.1, 1.0],
                      heading_source: gyro, category_source: filter, category_dwell: 2.0, category_scale: 2.0,
                      category_confidence: 0.5, category_bonus: 30.0}
-    # feature-filter with ours's tempo-adaptive playback (as the single-motion feature-aligned): added by G for
+    # feature-filter with ours's tempo-adaptive playback (as the single-motion feature-aligned): added for
     # fairness, since the baselines are offered playback: aligned on every model (before the final run)
     feature-filter-aligned: {emission: feature, start: uniform, threshold: 0.6, feature_scale: 0.5,
                              heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, category_source: filter,

@@ -13,8 +13,8 @@ frames: null               # only the first N mocap frames of each trial (quick 
 methods: [ours, knn, pca, lda, polynomial]
 
 # sparsemocap.model.ReconstructionModel parameters: the variant the held-out evaluation chose on
-# training data (`feature-aligned[heading_tau=0.1]`, docs/results.md). The thesis's own: emission: hard, start: first,
-# and no heading_tau / heading_source.
+# training data (`feature-jump[transition_jump=0.5]`, docs/results.md). The thesis's own: emission: hard, start: first,
+# and no heading_tau / heading_source / transition_jump.
 model:
   length: 10               # D, frames per clip
   n_clusters: 10           # M
@@ -28,6 +28,7 @@ model:
   heading_tau: 0.1         # s; the blended heading is pulled toward the gyro-sensed heading with this time constant
   heading_source: gyro     # start | gyro (heading change sensed at the ankles)
   playback: aligned        # clip (thesis: each clip at the exemplar's speed) | aligned (at the tempo the windows imply)
+  transition_jump: 0.5     # a path step leaves the action graph with this probability (null: edges only, the thesis)
 
 # the baselines' settings the same evaluation chose on training data (same heading and playback options)
 baselines:
