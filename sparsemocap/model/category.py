@@ -402,6 +402,15 @@ class CategoryFilter:
         self.sigma = float(sigma)
         self.switch = float(switch)
         self.confidence = float(confidence)
+        # per step only the query's terms change: the training rows' squared norms and the rows grouped by
+        # category are fixed (the same sums and minima as nearest_category_distances, without redoing them)
+        X = np.asarray(vote.features_, float)
+        cat = np.asarray(vote.categories_)
+        self._order = np.argsort(cat, kind="stable")
+        self._X = X  # rows kept in their order: the product below rounds exactly as nearest_category_distances'
+        self._xx = (X**2).sum(1)[None]
+        present, self._starts = np.unique(cat[self._order], return_index=True)
+        self._present = present
         self.reset()
 
     def reset(self) -> None:
@@ -409,9 +418,11 @@ class CategoryFilter:
 
     def evidence(self, x: np.ndarray) -> np.ndarray:
         """ℓ(c) of one observation's features (r,), shape (C,)."""
-        v = self.vote
-        d2 = nearest_category_distances(x, v.features_, v.categories_, v.n_categories_)[0]
-        return -d2 / (2.0 * self.sigma**2)
+        Q = np.asarray(x, float).reshape(1, -1)
+        d2 = np.maximum((Q**2).sum(1)[:, None] + self._xx - 2.0 * Q @ self._X.T, 0.0)  # as _squared_distances
+        nearest = np.full(self.vote.n_categories_, np.inf)
+        nearest[self._present] = np.minimum.reduceat(d2[0, self._order], self._starts)
+        return -nearest / (2.0 * self.sigma**2)
 
     def update(self, x: np.ndarray) -> int | None:
         """Filter one observation's features (r,); the decided category index, or None when uncertain."""

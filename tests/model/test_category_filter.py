@@ -92,6 +92,18 @@ def test_category_filter_evidence_and_decision():
         CategoryFilter(vote, 1.0, 1.0, 0.5)
 
 
+def test_category_filter_evidence_with_interleaved_categories_is_the_nearest_row_of_each():
+    # rows of the categories mixed in any order (as the training clips of several takes are)
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(40, 6))
+    cats = rng.permutation(np.arange(40) % 3)
+    f = CategoryFilter(FeatureCategoryVote().fit(X, cats, 4), sigma=0.7, switch=0.1, confidence=0.9)
+    for x in rng.normal(size=(5, 6)):
+        brute = [min((float(np.sum((x - X[i]) ** 2)) for i in range(40) if cats[i] == c), default=np.inf)
+                 for c in range(4)]
+        np.testing.assert_allclose(f.evidence(x), -np.array(brute) / (2 * 0.7**2), rtol=1e-12)
+
+
 def test_model_parameters_and_errors(takes):
     with pytest.raises(ValueError, match="category_source='filter'.*emission='feature'"):
         ReconstructionModel(category_source="filter").fit(takes)
