@@ -343,13 +343,7 @@ def weighted_mean(q: np.ndarray, weights: np.ndarray, axis: int = 0) -> np.ndarr
         wt = w[:, None]
     else:
         wt = np.ascontiguousarray(np.moveaxis(np.broadcast_to(w, q.shape[:-1]), -1, 0)).reshape(n, -1)
-    if n == 1:
-        mean = x[0]
-    elif n == 2:
-        mean = _principal_2(x, wt)
-    else:
-        mean = _principal_3(x, wt)
-    mean = mean / np.sqrt((mean * mean).sum(axis=0))
+    mean = _principal_small(x, wt)
     heaviest = np.argmax(wt, axis=0)
     if heaviest.size and np.all(heaviest == heaviest[0]):  # shared weights: one slice, no gather
         ref = x[heaviest[0]]
@@ -358,6 +352,13 @@ def weighted_mean(q: np.ndarray, weights: np.ndarray, axis: int = 0) -> np.ndarr
     sign = np.sign((mean * ref).sum(axis=0))
     mean = mean * np.where(sign == 0, 1.0, sign)
     return np.ascontiguousarray(mean.T).reshape(batch + (4,))
+
+
+def _principal_small(x: np.ndarray, wt: np.ndarray) -> np.ndarray:
+    """Unit principal quaternion (4, B) of n ≤ 3 component-major inputs ``x`` (n, 4, B), weights ``wt`` (n, 1 or B)."""
+    n = len(x)
+    mean = x[0] if n == 1 else (_principal_2(x, wt) if n == 2 else _principal_3(x, wt))
+    return mean / np.sqrt((mean * mean).sum(axis=0))
 
 
 def _shared_weights_mean(q: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -372,13 +373,7 @@ def _shared_weights_mean(q: np.ndarray, w: np.ndarray) -> np.ndarray:
     n = len(q)
     x = np.ascontiguousarray(q.reshape(n, -1, 4).transpose(0, 2, 1))  # component-major (n, 4, B)
     wt = w[:, None]
-    if n == 1:
-        mean = x[0]
-    elif n == 2:
-        mean = _principal_2(x, wt)
-    else:
-        mean = _principal_3(x, wt)
-    mean = mean / np.sqrt((mean * mean).sum(axis=0))
+    mean = _principal_small(x, wt)
     # into the heaviest input's hemisphere (sign 0 keeps the sign, as the general path's np.sign does)
     mean = mean * np.where((mean * x[wl.index(max(wl))]).sum(axis=0) < 0, -1.0, 1.0)
     return np.ascontiguousarray(mean.T).reshape(q.shape[1:])
