@@ -83,6 +83,13 @@ methods:
       # (on the re-performance folds the 0.2-blend of paths at other phases blurred the pose)
       feature-jump-sharp: {emission: feature, start: uniform, threshold: 0.5, feature_scale: 0.5, heading_tau: 0.1,
                            heading_source: gyro, playback: aligned, transition_jump: 0.5, p_threshold: 0.4}
+      # ... with a confidence gate on eq. 23's blend (single_path_radius rho): the best path is played alone when
+      # the observation is within rho median neighbour spacings (the unit of feature_scale) of its nearest state
+      # template, else the v paths are blended as before. rho in {1.0, 1.5}: the two values of the diagnosis on
+      # the validation folds only (re-performance folds ~0.5 spacings from a template, time blocks 2-3; one path
+      # alone won the former and lost the latter); the protocol chooses among them and the rest on training data
+      feature-jump-gated: {emission: feature, start: uniform, threshold: 0.5, feature_scale: 0.5, heading_tau: 0.1,
+                           heading_source: gyro, playback: aligned, transition_jump: 0.5, single_path_radius: [1.0, 1.5]}
   # lists are candidates, chosen on training data like ours. heading_tau (s) is the same heading leak as
   # ours's blender offers (null = none, the thesis): post-processing any clip player can use, so it is
   # offered to every baseline too (docs/results.md: "Fairness"), with the same values as ours: toward the

@@ -72,7 +72,7 @@ import numpy as np
 from .hmm import (_BLOCK_EDGES, ClipHMM, _gather_add_max, best_predecessors, csr_row_positions, max_product_forward,
                   max_product_scores)
 
-__all__ = ["WindowedViterbi", "DecodedPaths", "select_paths"]
+__all__ = ["WindowedViterbi", "DecodedPaths", "select_paths", "gate_paths", "nearest_template_spacings"]
 
 
 @dataclass
@@ -130,6 +130,78 @@ def select_paths(log_scores: np.ndarray, p_threshold: float) -> tuple[np.ndarray
     return np.arange(n), np.array([x / kept for x in p[:n]])
 
 
+def nearest_template_spacings(max_log_likelihood: float, feature_scale: float) -> float:
+    """Distance of a ``"feature"`` observation to its nearest state template, in median neighbour spacings.
+
+    The feature emission is log β_i(x) = −‖x − x_i‖² / (2σ²) with σ =
+    ``feature_scale`` · s, s the median distance between a state's template and
+    its nearest other state's (:class:`~sparsemocap.model.hmm.ClipHMM`), so
+
+        ρ(x) = min_i ‖x − x_i‖ / s = ``feature_scale`` · √(−2 max_i log β_i(x)),
+
+    read off the log-likelihoods the lattice step has just computed (no second
+    pass over the templates).
+
+    Parameters
+    ----------
+    max_log_likelihood : float
+        max_i log β_i(x) over the scored states, before any category bonus (≤ 0;
+        −inf or NaN when no state can emit x: then ρ = inf or NaN).
+    feature_scale : float
+        σ / s of the emission (``ClipHMM.feature_scale``).
+
+    Returns
+    -------
+    float
+        ρ(x), dimensionless (0: x is a template).
+    """
+    z = float(max_log_likelihood)
+    if not z < 0.0:  # 0 (rounding can give +0): on a template; NaN stays NaN
+        return 0.0 if z >= 0.0 else z
+    return feature_scale * math.sqrt(-2.0 * z)
+
+
+def gate_paths(paths: DecodedPaths, spacings: float, radius: float | None) -> DecodedPaths:
+    """Confidence gate on eq. 23's blend (``ReconstructionModel(single_path_radius=ρ₀)``).
+
+    When the observation is within ``radius`` median neighbour spacings of its
+    nearest state template (ρ(x) < ρ₀, :func:`nearest_template_spacings`), the
+    best path is played alone (weight 1): the observation then pins the phase,
+    and eq. 23 would mix in paths at other phases. Otherwise (or with ``radius``
+    None) the paths are returned unchanged, the eq. 23 blend hedging where no
+    template is near.
+
+    Parameters
+    ----------
+    paths : DecodedPaths
+        As the Viterbi's step returns them (row 0 the best path).
+    spacings : float
+        ρ(x) of the step's observation (NaN: never gated).
+    radius : float or None
+        ρ₀ > 0; None: off.
+
+    Returns
+    -------
+    DecodedPaths
+        ``paths`` itself, or its best path with probability and weight 1.
+    """
+    if radius is None or not spacings < radius:
+        return paths
+    return DecodedPaths(paths.path_states[:1], np.ones(1), np.ones(1), paths.log_scores[:1])
+
+
+def _check_radius(hmm, radius) -> None:
+    """Refuse a ``single_path_radius`` the HMM's emission gives no template distance for."""
+    if radius is None:
+        return
+    if not radius > 0:
+        raise ValueError(f"single_path_radius must be > 0 (median neighbour spacings) or None, got {radius}")
+    if getattr(hmm, "emission", None) != "feature":
+        raise ValueError(f"single_path_radius={radius} gates on the observation's distance to the nearest state template "
+                         f"in the feature emission's space; it needs an HMM with emission='feature', got "
+                         f"emission={getattr(hmm, 'emission', None)!r}")
+
+
 def _any_finite(a: np.ndarray) -> bool:
     """``np.any(np.isfinite(a))``, with one reduction when the maximum is finite (the usual case)."""
     if len(a):
@@ -171,6 +243,11 @@ class WindowedViterbi:
         below the step's best do not propagate.
     beam_states : int or None, default=None
         Lattice beam: at most this many best states propagate.
+    single_path_radius : float or None, default=None
+        ρ₀ > 0 (``emission="feature"`` only): when the observation is within ρ₀
+        median neighbour spacings of the nearest template among the states the
+        step scored (all of them without a beam), the best path is played alone
+        (:func:`gate_paths`); None: eq. 23 always.
 
     Attributes
     ----------
@@ -183,11 +260,16 @@ class WindowedViterbi:
         by ``n_steps_`` the beam's width.
     scored_edges_ : int
         Incoming edges relaxed since :meth:`reset`.
+    nearest_spacings_ : float
+        With ``single_path_radius``: ρ(x) of the last observation
+        (:func:`nearest_template_spacings`); NaN before the first or without it.
+    single_path_steps_ : int
+        Observations since :meth:`reset` whose best path was played alone.
     """
 
     def __init__(self, hmm: ClipHMM, window=3, n_paths=3, p_threshold=0.2, category_bonus=0.0,
                  state_category=None, candidate_clusters=None, prior="carry", max_candidates=None,
-                 beam_width=None, beam_states=None):
+                 beam_width=None, beam_states=None, single_path_radius=None):
         if window < 1 or n_paths < 1:
             raise ValueError(f"window and n_paths must be >= 1, got window={window}, n_paths={n_paths}")
         if not 0 <= p_threshold <= 1:
@@ -199,7 +281,9 @@ class WindowedViterbi:
                              "with start='first' every window would begin at the first clip: use start='uniform'")
         if category_bonus and state_category is None:
             raise ValueError("category_bonus needs state_category")
+        _check_radius(hmm, single_path_radius)
         self.hmm = hmm
+        self.single_path_radius = single_path_radius
         self.window = window
         self.n_paths = n_paths
         self.p_threshold = p_threshold
@@ -261,6 +345,9 @@ class WindowedViterbi:
         self._prev_top = None
         self._carried = None  # lattice beam: (states, scores) that propagate to the next step
         self._edges_fresh = False  # _edge_buf holds the last step's z_prev[x] + log α_xj of every edge
+        self._ll_top = -np.inf  # single_path_radius: the last step's best log-likelihood, before any bonus
+        self.nearest_spacings_ = math.nan
+        self.single_path_steps_ = 0
 
     def _candidates(self, observation) -> np.ndarray | None:
         """Sorted candidate states of an observation; None for all states."""
@@ -378,6 +465,8 @@ class WindowedViterbi:
                     order = np.argsort(merged, kind="stable")
                     cand, ll = merged[order], np.concatenate([ll, ll_x])[order]
         self.scored_states_ += len(cand)
+        if self.single_path_radius is not None:
+            self._ll_top = ll.max() if len(ll) else -np.inf
         if not _any_finite(ll):
             ll = np.zeros(len(cand))  # an observation no candidate can emit carries no information
         if category is not None and self.category_bonus:
@@ -409,6 +498,8 @@ class WindowedViterbi:
             if lattice:  # over the observation's own candidates, not the unreachable successors
                 cand, ll, _ = self._observation_candidates(observation)
                 self.scored_states_ += len(cand)
+                if self.single_path_radius is not None:
+                    self._ll_top = ll.max() if len(ll) else -np.inf
                 if not np.any(np.isfinite(ll)):
                     ll = np.zeros(len(cand))
                 ll = ll + self._bonus(cand, category)
@@ -495,7 +586,15 @@ class WindowedViterbi:
         scores = z_c[top]
         keep, d = select_paths(scores, self.p_threshold)
         n = len(keep)  # the kept paths are the best n
-        return DecodedPaths(paths[:n], d, d.copy(), scores[:n])
+        out = DecodedPaths(paths[:n], d, d.copy(), scores[:n])
+        return out if self.single_path_radius is None else self._gate(out)
+
+    def _gate(self, paths: DecodedPaths) -> DecodedPaths:
+        """:func:`gate_paths` at the last step's nearest-template distance (``single_path_radius``)."""
+        self.nearest_spacings_ = nearest_template_spacings(self._ll_top, self.hmm.feature_scale)
+        gated = gate_paths(paths, self.nearest_spacings_, self.single_path_radius)
+        self.single_path_steps_ += gated is not paths
+        return gated
 
     def _backtrack(self, final: np.ndarray) -> np.ndarray:
         """Paths (v, m') ending in ``final``, oldest first.

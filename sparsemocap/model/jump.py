@@ -43,7 +43,7 @@ from collections import deque
 
 import numpy as np
 
-from .decode import DecodedPaths, select_paths
+from .decode import DecodedPaths, _check_radius, gate_paths, nearest_template_spacings, select_paths
 from .hmm import ClipHMM, max_product_scores
 
 __all__ = ["JumpViterbi", "jump_scores"]
@@ -89,20 +89,23 @@ class JumpViterbi:
         Fitted.
     epsilon : float
         ε in (0, 1), jump probability per observation.
-    window, n_paths, p_threshold, category_bonus, state_category :
-        As :class:`~sparsemocap.model.decode.WindowedViterbi`.
+    window, n_paths, p_threshold, category_bonus, state_category, single_path_radius :
+        As :class:`~sparsemocap.model.decode.WindowedViterbi` (every state is scored, so
+        ``single_path_radius`` gates on the observation's nearest template of all).
 
     Attributes
     ----------
-    n_steps_, restarts_, scored_states_, scored_edges_ : int
+    n_steps_, restarts_, scored_states_, scored_edges_, single_path_steps_ : int
         As :class:`~sparsemocap.model.decode.WindowedViterbi` (a restart happens only
         when no state is possible at the first step).
+    nearest_spacings_ : float
+        As :class:`~sparsemocap.model.decode.WindowedViterbi`.
     jumps_ : int
         Steps whose best state was entered by a jump.
     """
 
     def __init__(self, hmm: ClipHMM, epsilon: float, window: int = 3, n_paths: int = 3, p_threshold: float = 0.2,
-                 category_bonus: float = 0.0, state_category=None):
+                 category_bonus: float = 0.0, state_category=None, single_path_radius=None):
         if not 0 < epsilon < 1:
             raise ValueError(f"epsilon (transition_jump) must be in (0, 1), got {epsilon}")
         if window < 1 or n_paths < 1:
@@ -111,7 +114,9 @@ class JumpViterbi:
             raise ValueError(f"p_threshold must be in [0, 1], got {p_threshold}")
         if category_bonus and state_category is None:
             raise ValueError("category_bonus needs state_category")
+        _check_radius(hmm, single_path_radius)
         self.hmm = hmm
+        self.single_path_radius = single_path_radius
         self.epsilon = float(epsilon)
         self.window = window
         self.n_paths = n_paths
@@ -132,9 +137,13 @@ class JumpViterbi:
         self.scored_states_ = 0
         self.scored_edges_ = 0
         self.jumps_ = 0
+        self.nearest_spacings_ = float("nan")
+        self.single_path_steps_ = 0
 
     def _log_likelihood(self, observation, category) -> np.ndarray:
         ll = np.asarray(self.hmm._log_likelihood(observation, None), float)
+        if self.single_path_radius is not None:  # the nearest template, from the emission just computed
+            self.nearest_spacings_ = nearest_template_spacings(ll.max(), self.hmm.feature_scale)
         if not np.any(np.isfinite(ll)):
             ll = np.zeros(len(ll))  # an observation no state can emit carries no information
         if category is not None and self.category_bonus:
@@ -167,7 +176,12 @@ class JumpViterbi:
         paths = self._backtrack(top)
         scores = z[top]
         keep, d = select_paths(scores, self.p_threshold)
-        return DecodedPaths(paths[keep], d, d.copy(), scores[keep])
+        out = DecodedPaths(paths[keep], d, d.copy(), scores[keep])
+        if self.single_path_radius is None:
+            return out
+        gated = gate_paths(out, self.nearest_spacings_, self.single_path_radius)
+        self.single_path_steps_ += gated is not out
+        return gated
 
     def _edge_wins(self, z_prev: np.ndarray, j: int, jump: float) -> bool:
         """Whether state j's best graph predecessor scores at least the jump route (ties: the edge)."""

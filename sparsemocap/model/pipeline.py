@@ -218,6 +218,24 @@ class ReconstructionModel(BaseEstimator):
         None (the thesis): edges only. Needs the exact decoder (no
         ``candidate_clusters`` / ``max_candidates``), ``prior="carry"``,
         ``feature_history=0`` and ``category_source="variation"``.
+    single_path_radius : float or None, default=None
+        ρ₀ > 0, a confidence gate on eq. 23's blend (needs ``emission="feature"``):
+        the observation's distance to its nearest state template in units of the
+        emission's median neighbour spacing s (the unit of ``feature_scale``,
+        σ = ``feature_scale`` · s),
+
+            ρ(x) = min_i ‖x − x_i‖ / s = ``feature_scale`` · √(−2 max_i log β_i(x)),
+
+        read off the step's own emission log-likelihoods
+        (:func:`~sparsemocap.model.decode.nearest_template_spacings`). When
+        ρ(x) < ρ₀ the best path is played alone (weight 1: near a template the
+        observation pins the phase, and the blend would mix in paths at other
+        phases); otherwise the v paths are blended by eq. 23 as before
+        (:func:`~sparsemocap.model.decode.gate_paths`). Applied inside the
+        model's Viterbi (:class:`WindowedViterbi` or :class:`JumpViterbi`), so
+        the offline decoder and the live ``hmm_decoder`` both gate. None (the
+        thesis): eq. 23 always. With ``candidate_clusters`` / ``max_candidates``
+        the nearest template is the nearest of the states scored.
 
     Attributes
     ----------
@@ -276,6 +294,7 @@ class ReconstructionModel(BaseEstimator):
         "category_frames": [Interval(Integral, 2, None, closed="left")],
         "random_state": [Interval(Integral, 0, None, closed="left")],
         "transition_jump": [Interval(Real, 0, 1, closed="neither"), None],
+        "single_path_radius": [Interval(Real, 0, None, closed="neither"), None],
     }
 
     def __init__(self, length=10, hop=None, variance=0.99, accel_weight=1.0, gyro_weight=1.0, n_clusters=10,
@@ -285,7 +304,7 @@ class ReconstructionModel(BaseEstimator):
                  heading_tau=None, feature_scale=1.0, feature_history=0, category_source="variation",
                  category_neighbors=5, category_memory=6, category_switch=0.0, heading_source="start",
                  heading_sites="ankles", category_dwell=2.0, category_scale=2.0, category_confidence=0.5,
-                 playback="clip", transition_jump=None):
+                 playback="clip", transition_jump=None, single_path_radius=None):
         self.length = length
         self.hop = hop
         self.variance = variance
@@ -324,6 +343,7 @@ class ReconstructionModel(BaseEstimator):
         self.category_scale = category_scale
         self.category_confidence = category_confidence
         self.transition_jump = transition_jump
+        self.single_path_radius = single_path_radius
 
     @classmethod
     def from_config(cls, config: dict, where: str = "config") -> "ReconstructionModel":
@@ -362,6 +382,10 @@ class ReconstructionModel(BaseEstimator):
             if unsupported:
                 raise ValueError(f"transition_jump={self.transition_jump} decodes exactly with the carried lattice; "
                                  f"it cannot be combined with {unsupported} (use the defaults)")
+        if self.single_path_radius is not None and self.emission != "feature":
+            raise ValueError(f"single_path_radius={self.single_path_radius} gates on the distance to the nearest "
+                             f"state template in the feature emission's space: it needs emission='feature', got "
+                             f"emission={self.emission!r}")
         if self.heading_source == "gyro":
             try:
                 site_weights(clips.sensors.shape[2], self.heading_sites)
@@ -472,11 +496,13 @@ class ReconstructionModel(BaseEstimator):
         """A fresh :class:`WindowedViterbi` with this model's decoding parameters.
 
         With ``transition_jump``: a :class:`~sparsemocap.model.jump.JumpViterbi` (same ``reset``/``push``).
+        Either applies ``single_path_radius``'s gate to the paths its ``push`` returns.
         """
         check_is_fitted(self)
+        radius = getattr(self, "single_path_radius", None)  # artifacts from before the option: eq. 23 always
         if getattr(self, "transition_jump", None) is not None:  # artifacts from before the option: edges only
             return JumpViterbi(self.hmm_, self.transition_jump, self.window, self.n_paths, self.p_threshold,
-                               self.category_bonus, self.state_category_)
+                               self.category_bonus, self.state_category_, single_path_radius=radius)
         args = (self.hmm_, self.window, self.n_paths, self.p_threshold, self.category_bonus,
                 self.state_category_, self.candidate_clusters, self.prior, self.max_candidates)
         vote = getattr(self, "category_vote_", None)
@@ -488,8 +514,9 @@ class ReconstructionModel(BaseEstimator):
                                   self.category_confidence)
             vote = None
         if self.emission == "feature" and (self.feature_history > 0 or vote is not None or filt is not None):
-            return FeatureViterbi(*args, history=self.feature_history, category_vote=vote, category_filter=filt)
-        return WindowedViterbi(*args)
+            return FeatureViterbi(*args, history=self.feature_history, category_vote=vote, category_filter=filt,
+                                  single_path_radius=radius)
+        return WindowedViterbi(*args, single_path_radius=radius)
 
     def decoder(self) -> "ReconstructionDecoder":
         """A fresh incremental decoder + blender."""

@@ -118,7 +118,7 @@ FEATURE_JUMP = {"emission": "feature", "start": "uniform", "threshold": 0.5, "fe
 
 
 @pytest.mark.parametrize("variant", ["thesis", "heading_tau", "feature-gyro", "feature-aligned", "feature-filter",
-                                     "feature-jump"])
+                                     "feature-jump", "feature-jump-gated"])
 def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, variant):
     """The three graph stages, one window at a time, give exactly the offline decoder's poses."""
     from sparsemocap.model import load_model
@@ -129,8 +129,9 @@ def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, va
                              data_root=shared_data, log=lambda msg: None)
         model = load_model(paths["ours"])
         assert len(stages.category_names(model)) == 2
-    elif variant == "feature-jump":
-        paths = train_models(("02_01",), seed=1, methods=(), model_params=FEATURE_JUMP, cache=tmp_path,
+    elif variant in ("feature-jump", "feature-jump-gated"):
+        params = FEATURE_JUMP if variant == "feature-jump" else {**FEATURE_JUMP, "single_path_radius": 1.5}
+        paths = train_models(("02_01",), seed=1, methods=(), model_params=params, cache=tmp_path,
                              data_root=shared_data, log=lambda msg: None)
         model = load_model(paths["ours"])
         assert type(model.viterbi()).__name__ == "JumpViterbi"
@@ -160,12 +161,15 @@ def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, va
         for w in ([] if f is None else ws.push(f)):
             o = obs.observe(w.data, w.gyro_history)
             d = dec.step(o.cluster, o.cluster_scores, o.features, o.limb_variation)
-            assert len(d.end_offsets) == (len(d.weights) if variant in ("feature-aligned", "feature-jump") else 0)
+            assert len(d.end_offsets) == (len(d.weights) if variant.startswith(("feature-aligned", "feature-jump"))
+                                          else 0)
             r, root, pos = bl.step(d.path_states[:, -1], d.weights, d.stopped, sensed_dheading=o.sensed_dheading,
                                    end_offsets=d.end_offsets)
             R.append(r)
             P.append(root)
     R, P = np.concatenate(R), np.concatenate(P)
+    if variant == "feature-jump-gated":  # the gate both played one path alone and blended
+        assert 0 < dec.viterbi.single_path_steps_ < dec.viterbi.n_steps_, dec.viterbi.single_path_steps_
     assert len(R) >= len(rot_off) - model.hop_
     np.testing.assert_array_equal(R, rot_off[:len(R)])
     np.testing.assert_array_equal(P, root_off[:len(P)])
