@@ -2,7 +2,7 @@
 
 Layout::
 
-    meta.json          {"format": "sparsemocap-model", "version": 3, "model": <tree>,
+    meta.json          {"format": "sparsemocap-model", "version": 4, "model": <tree>,
                         "provenance": {...}, "created": "...", "library": "..."}
     arrays/<key>.npy   every array of the tree, loaded with allow_pickle=False
 
@@ -19,7 +19,10 @@ by its version instead of failing on an unknown class. 3 adds the parameters
 ``playback`` (ours and the KNN/PCA/LDA baselines) and ``category_source="filter"``
 with ``category_dwell``, ``category_scale`` and ``category_confidence``; version-1
 and -2 files load with their defaults (clip playback, no filter), and code that
-predates them refuses a version-3 file by its version.
+predates them refuses a version-3 file by its version. 4 adds ``transition_jump``
+(paths that may leave the action graph) and ``single_path_radius`` (the gated
+blend); files of versions 1–3 load with both off (None), and older code refuses a
+version-4 file by its version.
 """
 
 from __future__ import annotations
@@ -39,8 +42,8 @@ from .clips import Clips
 __all__ = ["save_model", "load_model", "ArtifactError", "FORMAT", "VERSION"]
 
 FORMAT = "sparsemocap-model"
-VERSION = 3
-READABLE_VERSIONS = (1, 2, 3)
+VERSION = 4
+READABLE_VERSIONS = (1, 2, 3, 4)
 
 _REGISTRY = {
     cls.__name__: cls

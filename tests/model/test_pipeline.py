@@ -99,7 +99,7 @@ def test_artifact_refuses_bad_files(tmp_path, takes):
     good = save_model(tmp_path / "good.smc", KNNBaseline().fit(takes))
     old = tmp_path / "old.smc"
     _rewrite(good, old, edit_meta=lambda m: m.update(version=0))
-    with pytest.raises(ArtifactError, match="version 0, expected 1, 2 or 3"):
+    with pytest.raises(ArtifactError, match="version 0, expected 1, 2, 3 or 4"):
         load_model(old)
     missing = tmp_path / "missing.smc"
     _rewrite(good, missing, drop="arrays/model.X_.npy")
@@ -244,6 +244,26 @@ def test_artifact_of_version_1_still_loads(tmp_path, takes):
     _rewrite(v2, v1, edit_meta=as_v1)
     back = load_model(v1)
     assert back.emission == "clip" and back.feature_history == 0 and back.category_source == "variation"
+    s = takes[0].sensors[:60]
+    for a, b in zip(m.reconstruct(s), back.reconstruct(s)):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_artifact_of_version_3_loads_with_jumps_and_the_gate_off(tmp_path, takes):
+    # a version-3 file (before transition_jump and single_path_radius) decodes as the edges-only, ungated model
+    m = ReconstructionModel(start="uniform", emission="feature").fit(takes)
+    v4 = save_model(tmp_path / "v4.smc", m)
+
+    def as_v3(meta):
+        assert meta["version"] == 4
+        meta["version"] = 3
+        for k in ("transition_jump", "single_path_radius"):
+            meta["model"]["params"]["__dict__"].pop(k)
+
+    v3 = tmp_path / "v3.smc"
+    _rewrite(v4, v3, edit_meta=as_v3)
+    back = load_model(v3)
+    assert back.transition_jump is None and back.single_path_radius is None
     s = takes[0].sensors[:60]
     for a, b in zip(m.reconstruct(s), back.reconstruct(s)):
         np.testing.assert_array_equal(a, b)
