@@ -13,8 +13,8 @@ frames: null               # only the first N mocap frames of each trial (quick 
 methods: [ours, knn, pca, lda, polynomial]
 
 # sparsemocap.model.ReconstructionModel parameters: the variant the held-out evaluation chose on
-# training data (`feature-jump[transition_jump=0.5]`, docs/results.md). The thesis's own: emission: hard, start: first,
-# and no heading_tau / heading_source / transition_jump.
+# training data (`feature-jump-gated[single_path_radius=1.0]`, docs/results.md). The thesis's own: emission: hard,
+# start: first, and no heading_tau / heading_source / transition_jump / single_path_radius.
 model:
   length: 10               # D, frames per clip
   n_clusters: 10           # M
@@ -29,6 +29,7 @@ model:
   heading_source: gyro     # start | gyro (heading change sensed at the ankles)
   playback: aligned        # clip (thesis: each clip at the exemplar's speed) | aligned (at the tempo the windows imply)
   transition_jump: 0.5     # a path step leaves the action graph with this probability (null: edges only, the thesis)
+  single_path_radius: 1.0  # the best path plays alone within this many median template spacings (null: eq. 23 always)
 
 # the baselines' settings the same evaluation chose on training data (same heading and playback options)
 baselines:
