@@ -174,6 +174,7 @@ def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, va
     np.testing.assert_array_equal(R, rot_off[:len(R)])
     np.testing.assert_array_equal(P, root_off[:len(P)])
 
+
 def test_a_filter_model_publishes_the_category_that_got_the_bonus(shared_data, tmp_path):
     """category_source="filter": the bonus of 30 masks the other category while the filter is decided, so the
     best path ends in the published category; eq. 24's variation share (what other models publish) does not
