@@ -131,7 +131,9 @@ class JumpViterbi:
     def reset(self) -> None:
         """Forget the stream: the next observation starts from the HMM's start distribution."""
         self._z = None
-        self._history: deque = deque(maxlen=max(self.window - 1, 0))  # previous steps' scores, oldest first
+        # previous steps, oldest first: (scores, jump target, jump route score, {state: predecessor} found so far);
+        # a step's scores never change, so a state's predecessor there is found once, not at every backtrack
+        self._history: deque = deque(maxlen=max(self.window - 1, 0))
         self.n_steps_ = 0
         self.restarts_ = 0
         self.scored_states_ = 0
@@ -165,9 +167,9 @@ class JumpViterbi:
             best, jump = jump_scores(self._z, self._trans_in, self.epsilon)
             self.scored_edges_ += self._trans_in.nnz
             z = best + ll
-            self._history.append(self._z)
-            if not self._edge_wins(self._z, int(np.argmax(z)), jump):
+            if self._edge_predecessor(self._z, int(np.argmax(z)))[1] < jump:  # the best state was entered by a jump
                 self.jumps_ += 1
+            self._history.append((self._z, int(np.argmax(self._z)), float(np.max(self._z)) + self._log_jump, {}))
         z = z - np.max(z)
         self._z = z
         self.n_steps_ += 1
@@ -183,9 +185,14 @@ class JumpViterbi:
         self.single_path_steps_ += gated is not out
         return gated
 
-    def _edge_wins(self, z_prev: np.ndarray, j: int, jump: float) -> bool:
-        """Whether state j's best graph predecessor scores at least the jump route (ties: the edge)."""
-        return self._edge_predecessor(z_prev, j)[1] >= jump
+    def _predecessor(self, step: tuple, j: int) -> int:
+        """State j's predecessor at ``step`` (an entry of the history): its best graph predecessor when that
+        edge route scores at least the jump route (ties: the edge), else the jump's target."""
+        z_prev, jump_to, jump, found = step
+        if j not in found:
+            p, e = self._edge_predecessor(z_prev, j)
+            found[j] = p if (p >= 0 and e >= jump) else jump_to
+        return found[j]
 
     def _edge_predecessor(self, z_prev: np.ndarray, j: int) -> tuple[int, float]:
         """Best graph predecessor of j and its route score z(i) + log α_ij + log(1 − ε); (-1, -inf) if none."""
@@ -201,11 +208,9 @@ class JumpViterbi:
         """Paths (v, m') ending in ``final``, oldest first, following each step's winning route."""
         hist = list(self._history)
         paths = np.empty((len(final), len(hist) + 1), dtype=np.int64)
-        paths[:, -1] = final
-        for s in range(len(hist) - 1, -1, -1):
-            z_prev = hist[s]
-            jump_to, jump = int(np.argmax(z_prev)), float(np.max(z_prev)) + self._log_jump
-            for r, j in enumerate(paths[:, s + 1]):
-                p, e = self._edge_predecessor(z_prev, int(j))
-                paths[r, s] = p if (p >= 0 and e >= jump) else jump_to
+        for r, j in enumerate(final.tolist()):
+            row = [j]
+            for step in reversed(hist):
+                row.append(self._predecessor(step, row[-1]))
+            paths[r] = row[::-1]
         return paths
