@@ -20,7 +20,8 @@ from ..motion import quat
 from ._base import BaseEstimator, Integral, Interval, Real, check_is_fitted
 
 __all__ = ["limb_variation", "limb_variation_shares", "CategoryDetector", "FeatureCategoryVote", "knn_category_votes",
-           "nearest_category_distances", "switch_probability", "category_filter_step", "switch_delay", "CategoryFilter"]
+           "nearest_category_distances", "category_groups", "switch_probability", "category_filter_step", "switch_delay",
+           "CategoryFilter"]
 
 
 def limb_variation(signal: np.ndarray, fps: float = 60.0) -> np.ndarray:
@@ -141,11 +142,31 @@ class CategoryDetector(BaseEstimator):
         return bool(np.all(variation < self.stop_ratio * self.site_variation_))
 
 
-def _squared_distances(queries, features) -> np.ndarray:
-    """Squared Euclidean distances (q, n) between query rows and training rows (rounding may give tiny negatives)."""
+def _squared_distances(queries, features, feature_sq=None) -> np.ndarray:
+    """Squared Euclidean distances (q, n) between query rows and training rows (rounding may give tiny negatives).
+
+    ``feature_sq`` (n,): the training rows' squared norms, if already computed (a decoder's fixed rows).
+    """
     Q = np.asarray(queries, float).reshape(-1, np.shape(features)[1])
     X = np.asarray(features, float)
-    return (Q**2).sum(1)[:, None] + (X**2).sum(1)[None] - 2.0 * Q @ X.T
+    sq = (X**2).sum(1) if feature_sq is None else feature_sq
+    return (Q**2).sum(1)[:, None] + sq[None] - 2.0 * Q @ X.T
+
+
+def category_groups(categories: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(order, starts, present): the rows sorted by category (stable), where each present category begins."""
+    cat = np.asarray(categories)
+    order = np.argsort(cat, kind="stable")
+    present, starts = np.unique(cat[order], return_index=True)
+    return order, starts, present
+
+
+def _category_minima(d2: np.ndarray, groups: tuple, n_categories: int) -> np.ndarray:
+    """Per row of ``d2`` (q, n), the minimum over each category's columns (``category_groups``); inf if none."""
+    order, starts, present = groups
+    out = np.full((len(d2), n_categories), np.inf)
+    out[:, present] = np.minimum.reduceat(d2[:, order], starts, axis=1)
+    return out
 
 
 def knn_category_votes(queries: np.ndarray, features: np.ndarray, categories: np.ndarray, n_categories: int,
@@ -246,11 +267,7 @@ def nearest_category_distances(queries: np.ndarray, features: np.ndarray, catego
         inf for a category without rows.
     """
     d2 = np.maximum(_squared_distances(queries, features), 0.0)
-    cat = np.asarray(categories)
-    out = np.full((len(d2), n_categories), np.inf)
-    for c in np.unique(cat):
-        out[:, c] = d2[:, cat == c].min(axis=1)
-    return out
+    return _category_minima(d2, category_groups(categories), n_categories)
 
 
 def switch_probability(dwell_s: float, hop: int, fps: float) -> float:
@@ -402,15 +419,11 @@ class CategoryFilter:
         self.sigma = float(sigma)
         self.switch = float(switch)
         self.confidence = float(confidence)
-        # per step only the query's terms change: the training rows' squared norms and the rows grouped by
-        # category are fixed (the same sums and minima as nearest_category_distances, without redoing them)
-        X = np.asarray(vote.features_, float)
-        cat = np.asarray(vote.categories_)
-        self._order = np.argsort(cat, kind="stable")
-        self._X = X  # rows kept in their order: the product below rounds exactly as nearest_category_distances'
-        self._xx = (X**2).sum(1)[None]
-        present, self._starts = np.unique(cat[self._order], return_index=True)
-        self._present = present
+        # per step only the query's terms change: the training rows' squared norms and their grouping by
+        # category are fixed, so nearest_category_distances' work on them is done once here
+        self._X = np.asarray(vote.features_, float)
+        self._sq = (self._X**2).sum(1)
+        self._groups = category_groups(vote.categories_)
         self.reset()
 
     def reset(self) -> None:
@@ -418,11 +431,8 @@ class CategoryFilter:
 
     def evidence(self, x: np.ndarray) -> np.ndarray:
         """ℓ(c) of one observation's features (r,), shape (C,)."""
-        Q = np.asarray(x, float).reshape(1, -1)
-        d2 = np.maximum((Q**2).sum(1)[:, None] + self._xx - 2.0 * Q @ self._X.T, 0.0)  # as _squared_distances
-        nearest = np.full(self.vote.n_categories_, np.inf)
-        nearest[self._present] = np.minimum.reduceat(d2[0, self._order], self._starts)
-        return -nearest / (2.0 * self.sigma**2)
+        d2 = np.maximum(_squared_distances(x, self._X, self._sq), 0.0)
+        return -_category_minima(d2, self._groups, self.vote.n_categories_)[0] / (2.0 * self.sigma**2)
 
     def update(self, x: np.ndarray) -> int | None:
         """Filter one observation's features (r,); the decided category index, or None when uncertain."""
