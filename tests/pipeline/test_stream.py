@@ -101,6 +101,25 @@ def test_a_late_site_is_reported_and_the_clock_does_not_shift():
     assert stamps[-1] > st[keep][-1] + 0.25e9
 
 
+def _stamped(samples) -> dict:
+    """Per site (stamps ns from T0, accel, gyro) of simulated device samples."""
+    return {s: (T0 + np.round(v.times * 1e9).astype(np.int64), v.accel, v.gyro) for s, v in samples.items()}
+
+
+def _observe_and_decode(model, samples, decoder):
+    """The feature_extractor and hmm_decoder stages over samples in arrival order: (observation, decoded) per window."""
+    sites = list(samples)
+    rec = _stamped(samples)
+    al = stream.SiteAligner(sites, 60.0)
+    ws = stream.WindowStream(model.length, model.hop_, 60.0, history=model.category_frames)
+    obs = stages.Observer(model)
+    for _, s, i in sim.merged_order(samples, sites):
+        f = al.push(s, rec[s][0][i], rec[s][1][i], rec[s][2][i])
+        for w in ([] if f is None else ws.push(f)):
+            o = obs.observe(w.data, w.gyro_history)
+            yield o, decoder.step(o.cluster, o.cluster_scores, o.features, o.limb_variation)
+
+
 # the feature emission with one window of history and the heading pulled toward the gyro-sensed
 # heading: the observation carries the sensed heading changes through the decoder to the blender
 FEATURE_GYRO = {"emission": "feature", "start": "uniform", "threshold": 0.5, "feature_history": 1,
@@ -148,25 +167,17 @@ def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, va
         model.set_params(heading_tau=1.0)  # the blender variant that holds the heading
     m = sim.load_trial("02_02")
     samples = sim.device_samples(m, seed=2)
-    sites = list(samples)
-    rec = {s: (T0 + np.round(v.times * 1e9).astype(np.int64), v.accel, v.gyro) for s, v in samples.items()}
-    _, frames = stream.frames_from_samples(rec, sites)
+    rec = _stamped(samples)
+    _, frames = stream.frames_from_samples(rec, list(samples))
     rot_off, root_off = model.reconstruct(frames)
-    al = stream.SiteAligner(sites, 60.0)
-    ws = stream.WindowStream(model.length, model.hop_, 60.0, history=model.category_frames)
-    obs, dec, bl = stages.Observer(model), stages.PathDecoder(model), stages.PoseBlender(model)
+    dec, bl = stages.PathDecoder(model), stages.PoseBlender(model)
     R, P = [], []
-    for _, s, i in sim.merged_order(samples, sites):
-        f = al.push(s, rec[s][0][i], rec[s][1][i], rec[s][2][i])
-        for w in ([] if f is None else ws.push(f)):
-            o = obs.observe(w.data, w.gyro_history)
-            d = dec.step(o.cluster, o.cluster_scores, o.features, o.limb_variation)
-            assert len(d.end_offsets) == (len(d.weights) if variant.startswith(("feature-aligned", "feature-jump"))
-                                          else 0)
-            r, root, pos = bl.step(d.path_states[:, -1], d.weights, d.stopped, sensed_dheading=o.sensed_dheading,
-                                   end_offsets=d.end_offsets)
-            R.append(r)
-            P.append(root)
+    for o, d in _observe_and_decode(model, samples, dec):
+        assert len(d.end_offsets) == (len(d.weights) if variant.startswith(("feature-aligned", "feature-jump")) else 0)
+        r, root, pos = bl.step(d.path_states[:, -1], d.weights, d.stopped, sensed_dheading=o.sensed_dheading,
+                               end_offsets=d.end_offsets)
+        R.append(r)
+        P.append(root)
     R, P = np.concatenate(R), np.concatenate(P)
     if variant == "feature-jump-gated":  # the gate both played one path alone and blended
         assert 0 < dec.viterbi.single_path_steps_ < dec.viterbi.n_steps_, dec.viterbi.single_path_steps_
@@ -186,21 +197,12 @@ def test_a_filter_model_publishes_the_category_that_got_the_bonus(shared_data, t
                          data_root=shared_data, log=lambda msg: None)
     model = load_model(paths["ours"])
     names = stages.category_names(model)
-    samples = sim.device_samples(sim.load_trial("02_09"), seed=2)
-    sites = list(samples)
-    rec = {s: (T0 + np.round(v.times * 1e9).astype(np.int64), v.accel, v.gyro) for s, v in samples.items()}
-    al = stream.SiteAligner(sites, 60.0)
-    ws = stream.WindowStream(model.length, model.hop_, 60.0, history=model.category_frames)
-    obs, dec = stages.Observer(model), stages.PathDecoder(model)
+    dec = stages.PathDecoder(model)
     published, of_path = [], []
-    for _, s, i in sim.merged_order(samples, sites):
-        f = al.push(s, rec[s][0][i], rec[s][1][i], rec[s][2][i])
-        for w in ([] if f is None else ws.push(f)):
-            o = obs.observe(w.data, w.gyro_history)
-            d = dec.step(o.cluster, o.cluster_scores, o.features, o.limb_variation)
-            if dec.viterbi.category_filter.log_belief.max() >= np.log(model.category_confidence):  # decided
-                published.append(d.category)
-                of_path.append(names[model.state_category_[d.path_states[0, -1]]])
+    for _, d in _observe_and_decode(model, sim.device_samples(sim.load_trial("02_09"), seed=2), dec):
+        if dec.viterbi.category_filter.log_belief.max() >= np.log(model.category_confidence):  # decided
+            published.append(d.category)
+            of_path.append(names[model.state_category_[d.path_states[0, -1]]])
     assert len(published) > 50
     assert published == of_path
 
