@@ -147,7 +147,15 @@ def replicate(model: ReconstructionModel, r: int) -> ReconstructionModel:
     big.graph_ = graph
     disc = model.lda_.discriminant(model.features_[nodes])
     proj = model.lda_.transform(model.features_[nodes])
-    big.hmm_ = ClipHMM(**model.hmm_.get_params()).fit(dist, tile(disc), tile(proj), model.lda_.projected_means_)
+    feature = model.hmm_.emission == "feature"
+    big.hmm_ = ClipHMM(**model.hmm_.get_params()).fit(
+        dist, tile(disc), tile(proj), model.lda_.projected_means_,
+        templates=tile(model.hmm_.templates_) if feature else None,
+        feature_means=model.hmm_.feature_means_ if feature else None)
+    if feature:
+        # replicas are exact copies (nearest-neighbour distance 0): keep the base database's σ, so the emission
+        # of a replica is its base state's
+        big.hmm_.sigma_ = model.hmm_.sigma_
     big.state_category_ = tile(model.state_category_)
     for k in ("pca_", "kmeans_", "lda_", "categories_", "provenance_"):
         setattr(big, k, getattr(model, k))
@@ -195,6 +203,7 @@ STAGES = [  # (label, object attribute path, function name)
     ("backtrack (eq. 21)", "viterbi", "_backtrack"),
     ("viterbi total", "viterbi", "push"),
     ("blend total", "blender", "step"),
+    ("blend total (aligned)", "blender", "step_at"),
 ]
 
 
@@ -242,6 +251,10 @@ CONFIGS = [  # (name, emission, model decoder parameters, extra WindowedViterbi 
     ("clip, exact", "clip", {}, {}),
     ("clip, cluster beam", "clip", dict(candidate_clusters=1), {}),
     ("clip, lattice beam 10 / 2000", "clip", dict(candidate_clusters=3), LATTICE),
+    # the evaluated decoder (config/train.yaml: feature emission, jumps, aligned playback, gated blend): exact,
+    # with the jump floor's lossless pruning (sparsemocap/model/jump.py), then the same relaxing every edge
+    ("as chosen (feature, jumps), exact", "feature", {}, {}),
+    ("as chosen, every edge relaxed", "feature", {}, {"relax_all": True}),
 ]
 
 
@@ -258,7 +271,9 @@ def bench_size(models: dict, size_label: str, r: int, n_base: int, streams, args
         model = big[emission]
         model.set_params(**{"candidate_clusters": None, "max_candidates": None, **dec_cfg})
         dec = model.decoder()
-        if beam:
+        if beam.get("relax_all"):
+            dec.viterbi._trans_out = None  # JumpViterbi without its pruning: every edge relaxed each step
+        elif beam:
             m = model
             dec.viterbi = WindowedViterbi(m.hmm_, m.window, m.n_paths, m.p_threshold, m.category_bonus, m.state_category_,
                                           m.candidate_clusters, m.prior, m.max_candidates, **beam)
@@ -295,11 +310,20 @@ def bench_size(models: dict, size_label: str, r: int, n_base: int, streams, args
     return rows
 
 
+def chosen_params() -> dict:
+    """The model section of config/train.yaml (the decoder the evaluation chose), as ReconstructionModel parameters."""
+    from sparsemocap.eval.config import load_train_config
+
+    return dict(load_train_config(Path(__file__).resolve().parents[1] / "config" / "train.yaml")["model"])
+
+
 def fit_models(takes, n_clusters: int) -> tuple[dict, dict]:
     models, fit_s = {}, {}
-    for emission in ("hard", "clip"):
+    for emission in ("hard", "clip", "feature"):
         t0 = time.perf_counter()
-        models[emission] = ReconstructionModel(start="uniform", emission=emission, n_clusters=n_clusters).fit(takes)
+        params = {**chosen_params(), "n_clusters": n_clusters} if emission == "feature" else \
+            dict(start="uniform", emission=emission, n_clusters=n_clusters)
+        models[emission] = ReconstructionModel(**params).fit(takes)
         fit_s[emission] = round(time.perf_counter() - t0, 2)
     return models, fit_s
 

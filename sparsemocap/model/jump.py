@@ -35,6 +35,20 @@ have no transition model to relax.
 Back-pointers (eq. 21) follow the same route choice: the predecessor of j is
 its best graph predecessor when the edge term wins (ties go to the edge),
 else the best state of the previous step.
+
+Pruning without loss
+--------------------
+The jump route is a floor under every state's score, so a previous state i
+can win an edge route only if Z_{t−1}(i) + max_j log α_ij + log(1 − ε) reaches
+the floor max Z_{t−1} + log(ε / n). Every other state's out-edges are skipped
+(:func:`jump_scores` with ``log_trans``): the states within about log(n / ε) of
+the best (less their best edge's log α) relax their out-edges
+(:func:`~sparsemocap.model.hmm.max_product_forward`), the rest of the lattice
+gets the floor. The scores, and so the paths, are
+identical to relaxing every edge (the same sums, and a skipped route never
+exceeds the floor); the step costs O(n) plus the kept states' out-edges instead
+of O(edges), which is what keeps a 100,000-clip database real-time
+(bench/results/decode.md).
 """
 
 from __future__ import annotations
@@ -44,12 +58,13 @@ from collections import deque
 import numpy as np
 
 from .decode import DecodedPaths, _check_radius, gate_paths, nearest_template_spacings, select_paths
-from .hmm import ClipHMM, max_product_scores
+from .hmm import ClipHMM, max_product_forward, max_product_scores
 
 __all__ = ["JumpViterbi", "jump_scores"]
 
 
-def jump_scores(z_prev: np.ndarray, log_trans_in, epsilon: float) -> tuple[np.ndarray, float]:
+def jump_scores(z_prev: np.ndarray, log_trans_in, epsilon: float, log_trans=None, out_max: np.ndarray | None = None,
+                scratch: np.ndarray | None = None) -> tuple[np.ndarray, float, int]:
     """The max-product of one step with jumps: per target state the better of the edge and the jump route.
 
     Parameters
@@ -60,6 +75,16 @@ def jump_scores(z_prev: np.ndarray, log_trans_in, epsilon: float) -> tuple[np.nd
         Row j holds log α_ij of the edges into j (``ClipHMM.log_trans_in_``).
     epsilon : float
         ε in (0, 1), jump probability per step.
+    log_trans : csr_matrix of shape (n, n), optional
+        Row i holds log α_ij of the edges out of i (``ClipHMM.log_trans_``). Given,
+        only the out-edges of states that can reach the jump floor are relaxed
+        (module notes) when they are fewer than a quarter of the edges (the
+        forward kernel costs about three times the pulled one per edge); the
+        result is the same bit for bit.
+    out_max : ndarray of shape (n,), optional
+        max_j log α_ij of each row of ``log_trans`` (a tighter bound than log α ≤ 0).
+    scratch : ndarray of shape (n,), optional
+        All -inf, as :func:`~sparsemocap.model.hmm.max_product_forward`'s.
 
     Returns
     -------
@@ -67,11 +92,26 @@ def jump_scores(z_prev: np.ndarray, log_trans_in, epsilon: float) -> tuple[np.nd
         max(max_i [z_prev(i) + log α_ij] + log(1 − ε), max_i z_prev(i) + log(ε / n)).
     jump : float
         The jump route's score, max_i z_prev(i) + log(ε / n).
+    edges : int
+        Edges relaxed.
     """
     n = len(z_prev)
-    edge = max_product_scores(z_prev, log_trans_in, None) + np.log1p(-epsilon)
+    stay = np.log1p(-epsilon)
     jump = float(np.max(z_prev)) + np.log(epsilon) - np.log(n)
-    return np.maximum(edge, jump), jump
+    if log_trans is not None:
+        # (z_i + log α_ij) + log(1 − ε) ≤ (z_i + max_j log α_ij) + log(1 − ε) in floating point too (rounding is
+        # monotone), so a state below the floor by that bound wins no route
+        bound = z_prev if out_max is None else z_prev + out_max
+        src = np.flatnonzero(bound + stay >= jump)
+        ptr = log_trans.indptr
+        relaxed = int((ptr[src + 1] - ptr[src]).sum())
+        if 4 * relaxed < log_trans.nnz:
+            best = np.full(n, jump)
+            targets, edge = max_product_forward(src, z_prev[src], log_trans, scratch)
+            best[targets] = np.maximum(edge + stay, jump)
+            return best, jump, relaxed
+    edge = max_product_scores(z_prev, log_trans_in, None) + stay
+    return np.maximum(edge, jump), jump, log_trans_in.nnz
 
 
 class JumpViterbi:
@@ -124,6 +164,10 @@ class JumpViterbi:
         self.category_bonus = category_bonus
         self.state_category = None if state_category is None else np.asarray(state_category)
         self._trans_in = hmm.log_trans_in_
+        self._trans_out = hmm.log_trans_
+        self._out_max = np.maximum.reduceat(hmm.log_trans_.data, hmm.log_trans_.indptr[:-1]) \
+            if hmm.log_trans_.nnz else np.zeros(0)  # every state has an out-edge (ClipHMM.fit checks)
+        self._scratch = np.full(hmm.n_states_, -np.inf)  # max_product_forward's, kept all -inf between steps
         self._log_stay = float(np.log1p(-self.epsilon))
         self._log_jump = float(np.log(self.epsilon) - np.log(hmm.n_states_))
         self.reset()
@@ -164,8 +208,9 @@ class JumpViterbi:
                     self.restarts_ += 1
                 z = ll.copy()
         else:
-            best, jump = jump_scores(self._z, self._trans_in, self.epsilon)
-            self.scored_edges_ += self._trans_in.nnz
+            best, jump, relaxed = jump_scores(self._z, self._trans_in, self.epsilon, self._trans_out, self._out_max,
+                                              self._scratch)
+            self.scored_edges_ += relaxed
             z = best + ll
             if self._edge_predecessor(self._z, int(np.argmax(z)))[1] < jump:  # the best state was entered by a jump
                 self.jumps_ += 1
@@ -174,7 +219,7 @@ class JumpViterbi:
         self._z = z
         self.n_steps_ += 1
         v = min(self.n_paths, int(np.isfinite(z).sum()))
-        top = np.argsort(-z, kind="stable")[:v]
+        top = _top(z, v)
         paths = self._backtrack(top)
         scores = z[top]
         keep, d = select_paths(scores, self.p_threshold)
@@ -214,3 +259,13 @@ class JumpViterbi:
                 row.append(self._predecessor(step, row[-1]))
             paths[r] = row[::-1]
         return paths
+
+
+def _top(z: np.ndarray, v: int) -> np.ndarray:
+    """``np.argsort(-z, kind="stable")[:v]`` (ties: the lowest index first) without sorting all n scores."""
+    neg = -z
+    if v >= len(neg):
+        return np.argsort(neg, kind="stable")[:v]
+    cut = np.partition(neg, v - 1)[v - 1]
+    cand = np.flatnonzero(neg <= cut)  # every score at least the v-th best, in index order
+    return cand[np.argsort(neg[cand], kind="stable")[:v]]

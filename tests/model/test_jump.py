@@ -55,11 +55,81 @@ def test_jump_scores_is_the_better_route_per_state():
     hmm = _StubHMM(trans, np.zeros((1, 3)))
     z = np.array([0.0, -1.0, -30.0])
     eps = 0.1
-    best, jump = jump_scores(z, hmm.log_trans_in_, eps)
+    best, jump, relaxed = jump_scores(z, hmm.log_trans_in_, eps)
+    assert relaxed == 5  # every edge
     # by hand: into 0 only from 0 (0.5); into 1 from 0 (0.5) or 1 (0.2); into 2 from 1 (0.8) or 2 (1.0)
     edge = np.log(0.9) + np.array([np.log(0.5), max(np.log(0.5), -1 + np.log(0.2)), max(-1 + np.log(0.8), -30.0)])
     assert jump == pytest.approx(np.log(0.1 / 3))
     np.testing.assert_allclose(best, np.maximum(edge, np.log(0.1 / 3)))
+
+
+def _dense(log_trans):
+    """exp of a sparse log-probability matrix, zeros off its edges."""
+    d = np.zeros(log_trans.shape)
+    rows = np.repeat(np.arange(log_trans.shape[0]), np.diff(log_trans.indptr))  # every stored edge (log 0 too)
+    d[rows, log_trans.indices] = np.exp(log_trans.data)
+    return d
+
+
+def _random_graph(rng, n, out_degree):
+    """A row-stochastic sparse transition matrix with ``out_degree`` random successors per state (dense array)."""
+    trans = np.zeros((n, n))
+    for i in range(n):
+        succ = rng.choice(n, out_degree, replace=False)
+        trans[i, succ] = rng.dirichlet(np.ones(out_degree))
+    return trans
+
+
+@pytest.mark.parametrize("spread", [3.0, 30.0, 300.0])
+def test_pruned_step_is_the_full_step_bit_for_bit(spread):
+    """Relaxing only the states that can reach the jump floor gives every state the same score as relaxing all edges.
+
+    ``spread`` sets how far below the best the previous scores fall: at 3 log units nothing can be pruned
+    (log(n / eps) is about 6 here), at 300 nearly everything is.
+    """
+    rng = np.random.default_rng(3)
+    n, eps = 400, 0.5
+    hmm = _StubHMM(_random_graph(rng, n, 6), np.zeros((1, n)))
+    z = -spread * rng.random(n)
+    z[rng.choice(n, 20, replace=False)] = -np.inf  # impossible states
+    z[5] = z[9] = 0.0  # a tie at the top
+    full, jump_full, all_edges = jump_scores(z, hmm.log_trans_in_, eps)
+    out_max = np.log(_dense(hmm.log_trans_).max(axis=1))
+    for bound in (None, out_max):
+        pruned, jump, relaxed = jump_scores(z, hmm.log_trans_in_, eps, hmm.log_trans_, bound, np.full(n, -np.inf))
+        np.testing.assert_array_equal(pruned, full)
+        assert jump == jump_full and all_edges == hmm.log_trans_.nnz
+        # the states kept: within log(n / eps) + log(1 - eps) of the best, less their best edge's log a; 6 out-edges each
+        kept = np.sum(z + (0.0 if bound is None else out_max) + np.log1p(-eps) >= np.log(eps / n))
+        assert relaxed == (6 * kept if 4 * 6 * kept < all_edges else all_edges)
+        if spread >= 300:
+            assert relaxed < all_edges / 10
+
+
+def test_top_states_as_a_stable_sort():
+    from sparsemocap.model.jump import _top
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        z = np.round(rng.normal(size=60), 1)  # many ties
+        z[rng.random(60) < 0.2] = -np.inf
+        for v in (1, 3, 7, 60, 80):
+            np.testing.assert_array_equal(_top(z, v), np.argsort(-z, kind="stable")[:v])
+
+
+def test_pruned_decoder_decodes_as_the_full_one(fitted, takes):
+    """A whole stream with the pruned step equals the same stream relaxing every edge (paths, scores, weights)."""
+    params, _ = fitted
+    m = ReconstructionModel(**params, transition_jump=0.5).fit(takes)
+    a, b = m.viterbi(), m.viterbi()
+    b._trans_out = None  # jump_scores without log_trans: every edge relaxed
+    s = takes[1].sensors
+    obs = m.observe(np.stack([s[i : i + m.length] for i in range(0, len(s) - m.length + 1, m.hop_)]))
+    for o in obs:
+        pa, pb = a.push(o), b.push(o)
+        np.testing.assert_array_equal(pa.path_states, pb.path_states)
+        np.testing.assert_array_equal(pa.log_scores, pb.log_scores)
+        np.testing.assert_array_equal(pa.weights, pb.weights)
+    assert a.scored_edges_ < b.scored_edges_  # it did prune
 
 
 @pytest.mark.parametrize("eps", [1e-3, 0.3, 0.9])
