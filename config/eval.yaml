@@ -88,8 +88,15 @@ methods:
       # template, else the v paths are blended as before. rho in {1.0, 1.5}: the two values of the diagnosis on
       # the validation folds only (re-performance folds ~0.5 spacings from a template, time blocks 2-3; one path
       # alone won the former and lost the latter); the protocol chooses among them and the rest on training data
+      # transition_frames in {4, 8}: the junction's offset decays over 4 frames (the previous runs) or 8 (a
+      # little more than one 5-frame hop). Set on the validation folds only (training data): the output's jitter
+      # sits at the hop junctions, and of {4, 6, 8, 10} frames 6 and 8 lowered ours's validation error on five of
+      # the six single-motion models and aligned KNN's on all six (10: ours on three); no test was decoded with
+      # a value other than 4 before this grid. Decode-only (candidates share one fit); offered to every
+      # baseline's latest family and to the mixed model's feature-filter-aligned too.
       feature-jump-gated: {emission: feature, start: uniform, threshold: 0.5, feature_scale: 0.5, heading_tau: 0.1,
-                           heading_source: gyro, playback: aligned, transition_jump: 0.5, single_path_radius: [1.0, 1.5]}
+                           heading_source: gyro, playback: aligned, transition_jump: 0.5, single_path_radius: [1.0, 1.5],
+                           transition_frames: [4, 8]}
   # lists are candidates, chosen on training data like ours. heading_tau (s) is the same heading leak as
   # ours's blender offers (null = none, the thesis): post-processing any clip player can use, so it is
   # offered to every baseline too (docs/results.md: "Fairness"), with the same values as ours: toward the
@@ -104,6 +111,9 @@ methods:
   # 0.25 s never won validation in a 5-value development run (within 0.1 % of their neighbours' pooled
   # scores) and 4 s lost pooled validation for every method in an earlier one: dropped for time.
   # A list of mappings is the union of grids.
+  # transition_frames in {4, 8} (the junction between two observations' frames, see ours's feature-jump-gated):
+  # offered in each baseline's aligned-playback family (KNN, PCA, LDA) and the polynomial's gyro family, the
+  # families their validation chose in the previous run.
   # knn k in {1, 3}: k = 5 and 10 never won validation in this grid's development runs nor in the previous
   # run (pooled k=1 0.581, k=3 0.600, k=5 0.646, k=10 0.752); dropped for time
   # playback: aligned: tempo-adaptive playback as ours's `feature-aligned` (post-processing any
@@ -114,20 +124,20 @@ methods:
   knn:
     - {k: [1, 3], heading_tau: [null, 0.25, 1.0]}
     - {k: [1, 3], heading_tau: [0.001, 0.1, 1.0, null], heading_source: gyro}
-    - {k: [1, 3], heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, playback: aligned}
+    - {k: [1, 3], heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, playback: aligned, transition_frames: [4, 8]}
   pca:
     - {heading_tau: [null, 0.25, 1.0]}
     - {heading_tau: [0.001, 0.1, 1.0, null], heading_source: gyro}
-    - {heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, playback: aligned}
+    - {heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, playback: aligned, transition_frames: [4, 8]}
   lda:
     - {heading_tau: [null, 0.25, 1.0]}
     - {heading_tau: [0.001, 0.1, 1.0, null], heading_source: gyro}
-    - {heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, playback: aligned}
+    - {heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, playback: aligned, transition_frames: [4, 8]}
   # polynomial degree 1 only: degree 2 never won validation (pooled 0.717 vs 0.681; mixed 10.9 vs 9.1 cm)
   # in this grid's development runs nor in the previous run; dropped for time
   polynomial:
     - {degree: 1, ridge: 1.0, heading_tau: [null, 0.25, 1.0]}
-    - {degree: 1, ridge: 1.0, heading_tau: [0.001, 0.1, 1.0, null], heading_source: gyro}
+    - {degree: 1, ridge: 1.0, heading_tau: [0.001, 0.1, 1.0, null], heading_source: gyro, transition_frames: [4, 8]}
   mean-pose: {}
   oracle: {}
 
@@ -171,7 +181,7 @@ mixed:
     feature-filter-aligned: {emission: feature, start: uniform, threshold: 0.6, feature_scale: 0.5,
                              heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, category_source: filter,
                              category_dwell: 2.0, category_scale: 2.0, category_confidence: 0.5, category_bonus: 30.0,
-                             playback: aligned}
+                             playback: aligned, transition_frames: [4, 8]}
 
 # Mocap frames dropped at the start of a trial (after a BVH's frame-0 reference pose): the two BVH
 # conversions jump in their first frames (over 20 g of ideal acceleration in frames 2-7).

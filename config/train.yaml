@@ -12,9 +12,9 @@ sites: null                # null: the four default sites (config/sensors.yaml)
 frames: null               # only the first N mocap frames of each trial (quick runs)
 methods: [ours, knn, pca, lda, polynomial]
 
-# sparsemocap.model.ReconstructionModel parameters: the variant the held-out evaluation chose on
-# training data (`feature-jump-gated[single_path_radius=1.0]`, docs/results.md). The thesis's own: emission: hard,
-# start: first, and no heading_tau / heading_source / transition_jump / single_path_radius.
+# sparsemocap.model.ReconstructionModel parameters: the variant the held-out evaluation chose on training data
+# (`feature-jump-gated[single_path_radius=1.0,transition_frames=8]`, docs/results.md). The thesis's own: emission:
+# hard, start: first, transition_frames: 4, and no heading_tau / heading_source / transition_jump / single_path_radius.
 model:
   length: 10               # D, frames per clip
   n_clusters: 10           # M
@@ -30,10 +30,11 @@ model:
   playback: aligned        # clip (thesis: each clip at the exemplar's speed) | aligned (at the tempo the windows imply)
   transition_jump: 0.5     # a path step leaves the action graph with this probability (null: edges only, the thesis)
   single_path_radius: 1.0  # the best path plays alone within this many median template spacings (null: eq. 23 always)
+  transition_frames: 8     # frames over which each junction's pose offset decays (thesis-style default 4)
 
 # the baselines' settings the same evaluation chose on training data (same heading and playback options)
 baselines:
-  knn: {k: 1, heading_tau: 0.1, heading_source: gyro, playback: aligned}
-  pca: {heading_tau: 0.1, heading_source: gyro, playback: aligned}
-  lda: {heading_tau: 0.1, heading_source: gyro, playback: aligned}
-  polynomial: {degree: 1, ridge: 1.0, heading_tau: 1.0, heading_source: gyro}
+  knn: {k: 1, heading_tau: 0.1, heading_source: gyro, playback: aligned, transition_frames: 8}
+  pca: {heading_tau: 0.1, heading_source: gyro, playback: aligned, transition_frames: 8}
+  lda: {heading_tau: 0.1, heading_source: gyro, playback: aligned, transition_frames: 8}
+  polynomial: {degree: 1, ridge: 1.0, heading_tau: 1.0, heading_source: gyro, transition_frames: 8}

@@ -264,10 +264,12 @@ def _fit(name, params, takes):
     return m.fit([t.take for t in takes])
 
 
-# Parameters read only when decoding (the blender's heading leak and its source, the playback timing): candidates that
-# differ only in these share one fit, which makes a heading_tau grid almost free for the slow-to-fit baselines (polynomial).
-# tests/eval/test_fit_sharing.py checks on a real take that fit-then-set equals fitting with the value.
-DECODE_ONLY = ("heading_tau", "heading_source", "heading_sites", "playback")
+# Parameters read only when decoding (the blender's heading leak and its source, the playback timing, the length of
+# the junction between consecutive observations' frames): candidates that differ only in these share one fit, which
+# makes a heading_tau grid almost free for the slow-to-fit baselines (polynomial). tests/eval/test_fit_sharing.py checks
+# on a real take that fit-then-set equals fitting with the value. (ours's fitted action graph keeps the first fit's
+# transition_frames for ActionGraph.transition, which draws an edge's transition and is not used to decode.)
+DECODE_ONLY = ("heading_tau", "heading_source", "heading_sites", "playback", "transition_frames")
 
 
 class _FitCache:

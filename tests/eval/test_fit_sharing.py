@@ -72,6 +72,23 @@ def test_fit_then_set_the_playback_equals_fitting_with_it(takes, name, params):
     assert not np.array_equal(clip.reconstruct(test.sensors)[0], direct.reconstruct(test.sensors)[0])
 
 
+@pytest.mark.parametrize("name,params", [
+    ("ours", {"n_clusters": 4, "emission": "feature", "start": "uniform", "threshold": 0.5, "playback": "aligned"}),
+    ("knn", {"k": 1, "playback": "aligned"}),
+    ("polynomial", {"degree": 1, "ridge": 1.0}),
+])
+def test_fit_then_set_the_transition_length_equals_fitting_with_it(takes, name, params):
+    train, test = takes
+    direct = protocol._fit(name, {**params, "transition_frames": 8}, train)
+    cache = protocol._FitCache()
+    short = cache.get(name, {**params, "transition_frames": 4}, train, 0)
+    shared = cache.get(name, {**params, "transition_frames": 8}, train, 0)
+    assert len(cache._store) == 1 and shared.transition_frames == 8 and short.transition_frames == 4
+    for a, b in zip(shared.reconstruct(test.sensors), direct.reconstruct(test.sensors)):
+        np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(short.reconstruct(test.sensors)[0], direct.reconstruct(test.sensors)[0])
+
+
 def test_a_bad_decode_time_value_is_still_refused(takes):
     train, _ = takes
     cache = protocol._FitCache()
