@@ -1,8 +1,9 @@
 """Candidates that differ only in a decode-time parameter share one fit (protocol._FitCache).
 
-On a real take: fitting with heading_tau = 0.5 s must give exactly what a fit
-made with 2 s gives after ``set_params(heading_tau=0.5)``, for ours and the
-baselines; and the two values must really differ (else the check is empty).
+On a real take, for each decode-only parameter (``protocol.DECODE_ONLY``): fitting
+with one value (heading_tau = 0.5 s, say) must give exactly what a fit made with
+another value gives after ``set_params`` to the first, for ours and the baselines;
+and the two values must really decode differently (else the check is empty).
 """
 
 import numpy as np
@@ -19,74 +20,45 @@ def takes(shared_data):
     return [train], test
 
 
-@pytest.mark.parametrize("name,params", [
-    ("ours", {"n_clusters": 4, "emission": "feature", "start": "uniform", "threshold": 0.5}),
-    ("knn", {"k": 3}),
-    ("polynomial", {"degree": 1, "ridge": 1.0}),
-])
+def _shares_one_fit(takes, name, params, key, value, other):
+    """Fit-then-set ``key`` = value equals fitting with it; the cache holds one fit; ``other`` decodes differently."""
+    train, test = takes
+    direct = protocol._fit(name, {**params, key: value}, train)
+    cache = protocol._FitCache()
+    first = cache.get(name, {**params, key: other}, train, 0)
+    shared = cache.get(name, {**params, key: value}, train, 0)
+    assert len(cache._store) == 1 and getattr(shared, key) == value and getattr(first, key) == other
+    for a, b in zip(shared.reconstruct(test.sensors), direct.reconstruct(test.sensors)):  # rotations, root
+        np.testing.assert_array_equal(a, b)
+    # the other value changes what is played: the comparison means something
+    assert not np.array_equal(first.reconstruct(test.sensors)[0], direct.reconstruct(test.sensors)[0])
+
+
+OURS = {"n_clusters": 4, "emission": "feature", "start": "uniform", "threshold": 0.5}
+
+
+@pytest.mark.parametrize("name,params", [("ours", OURS), ("knn", {"k": 3}), ("polynomial", {"degree": 1, "ridge": 1.0})])
 def test_fit_then_set_heading_tau_equals_fitting_with_it(takes, name, params):
-    train, test = takes
-    direct = protocol._fit(name, {**params, "heading_tau": 0.5}, train)
-    cache = protocol._FitCache()
-    other = cache.get(name, {**params, "heading_tau": 2.0}, train, 0)
-    shared = cache.get(name, {**params, "heading_tau": 0.5}, train, 0)
-    assert len(cache._store) == 1 and shared.heading_tau == 0.5 and other.heading_tau == 2.0
-    rot_d, root_d = direct.reconstruct(test.sensors)
-    rot_s, root_s = shared.reconstruct(test.sensors)
-    np.testing.assert_array_equal(rot_s, rot_d)
-    np.testing.assert_array_equal(root_s, root_d)
-    rot_o, _ = other.reconstruct(test.sensors)
-    assert not np.array_equal(rot_o, rot_d)  # the leak changes the played heading: the comparison means something
+    _shares_one_fit(takes, name, params, "heading_tau", 0.5, 2.0)
 
 
-@pytest.mark.parametrize("name,params", [
-    ("ours", {"n_clusters": 4, "emission": "feature", "start": "uniform", "threshold": 0.5}),
-    ("knn", {"k": 3}),
-])
+@pytest.mark.parametrize("name,params", [("ours", OURS), ("knn", {"k": 3})])
 def test_fit_then_set_the_gyro_heading_source_equals_fitting_with_it(takes, name, params):
-    train, test = takes
-    gyro = {**params, "heading_tau": 1.0, "heading_source": "gyro"}
-    direct = protocol._fit(name, gyro, train)
-    cache = protocol._FitCache()
-    start = cache.get(name, {**params, "heading_tau": 1.0}, train, 0)
-    shared = cache.get(name, gyro, train, 0)
-    assert len(cache._store) == 1 and shared.heading_source == "gyro" and start.heading_source == "start"
-    for a, b in zip(shared.reconstruct(test.sensors), direct.reconstruct(test.sensors)):
-        np.testing.assert_array_equal(a, b)
-    assert not np.array_equal(start.reconstruct(test.sensors)[0], direct.reconstruct(test.sensors)[0])
+    _shares_one_fit(takes, name, {**params, "heading_tau": 1.0}, "heading_source", "gyro", "start")
 
 
-@pytest.mark.parametrize("name,params", [
-    ("ours", {"n_clusters": 4, "emission": "feature", "start": "uniform", "threshold": 0.5}),
-    ("knn", {"k": 1}),
-])
+@pytest.mark.parametrize("name,params", [("ours", OURS), ("knn", {"k": 1})])
 def test_fit_then_set_the_playback_equals_fitting_with_it(takes, name, params):
-    train, test = takes
-    direct = protocol._fit(name, {**params, "playback": "aligned"}, train)
-    cache = protocol._FitCache()
-    clip = cache.get(name, {**params, "playback": "clip"}, train, 0)
-    shared = cache.get(name, {**params, "playback": "aligned"}, train, 0)
-    assert len(cache._store) == 1 and shared.playback == "aligned" and clip.playback == "clip"
-    for a, b in zip(shared.reconstruct(test.sensors), direct.reconstruct(test.sensors)):
-        np.testing.assert_array_equal(a, b)
-    assert not np.array_equal(clip.reconstruct(test.sensors)[0], direct.reconstruct(test.sensors)[0])
+    _shares_one_fit(takes, name, params, "playback", "aligned", "clip")
 
 
 @pytest.mark.parametrize("name,params", [
-    ("ours", {"n_clusters": 4, "emission": "feature", "start": "uniform", "threshold": 0.5, "playback": "aligned"}),
+    ("ours", {**OURS, "playback": "aligned"}),
     ("knn", {"k": 1, "playback": "aligned"}),
     ("polynomial", {"degree": 1, "ridge": 1.0}),
 ])
 def test_fit_then_set_the_transition_length_equals_fitting_with_it(takes, name, params):
-    train, test = takes
-    direct = protocol._fit(name, {**params, "transition_frames": 8}, train)
-    cache = protocol._FitCache()
-    short = cache.get(name, {**params, "transition_frames": 4}, train, 0)
-    shared = cache.get(name, {**params, "transition_frames": 8}, train, 0)
-    assert len(cache._store) == 1 and shared.transition_frames == 8 and short.transition_frames == 4
-    for a, b in zip(shared.reconstruct(test.sensors), direct.reconstruct(test.sensors)):
-        np.testing.assert_array_equal(a, b)
-    assert not np.array_equal(short.reconstruct(test.sensors)[0], direct.reconstruct(test.sensors)[0])
+    _shares_one_fit(takes, name, params, "transition_frames", 8, 4)
 
 
 def test_a_bad_decode_time_value_is_still_refused(takes):
