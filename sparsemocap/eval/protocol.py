@@ -471,6 +471,8 @@ class Validation:
         The mean training pose's validation error per fold (cm), the reference
         of the pooled scheme.
     category_accuracy : ndarray of shape (n_candidates_of_ours, n_folds) or None
+    fold_kinds : list of str
+        What each fold validates on (:func:`fold_kind`).
     """
 
     name: str
@@ -482,6 +484,7 @@ class Validation:
     mean_pose: np.ndarray
     category_accuracy: np.ndarray | None = None
     failures: list = field(default_factory=list)
+    fold_kinds: list = field(default_factory=list)
 
     def scores(self, method: str) -> np.ndarray:
         """(n_candidates,) mean validation error over the folds every candidate of ``method`` was scored on."""
@@ -516,6 +519,14 @@ class Validation:
         return np.where(n > 0, np.where(fin, acc, 0.0).sum(axis=1) / np.maximum(n, 1), np.nan)
 
 
+def fold_kind(validation_takes: list[EvalTake]) -> str:
+    """``"re-performance"``, ``"time block"`` or ``"held-out trial"``: what a fold's validation takes are."""
+    info = validation_takes[0].info
+    if "time_warp" in info:
+        return "re-performance"
+    return "time block" if "frames" in info else "held-out trial"
+
+
 def validate_motion(name: str, train: list[EvalTake], val: list[EvalTake], cfg: dict, extra_params: dict, progress,
                     reperformed=None, variants: dict | None = None, record_categories: bool = False) -> Validation:
     """Score every candidate of every method on folds of the training data (:func:`_folds`).
@@ -545,7 +556,7 @@ def validate_motion(name: str, train: list[EvalTake], val: list[EvalTake], cfg: 
     mp = np.array([np.mean([score(mean_pose([t.take.positions[:, idx] for t in tr], v.n_frames), v.canonical, pred_rest,
                                   canonical_rest(v.truth.skeleton), cfg["heading_alignment"])[metric] for v in va])
                    for tr, va in folds])
-    v = Validation(name, how, len(folds), metric, cands, {}, mp)
+    v = Validation(name, how, len(folds), metric, cands, {}, mp, fold_kinds=[fold_kind(va) for _, va in folds])
     for mname, cl in cands.items():
         if len(cl) == 1 and mname != "ours":
             continue
@@ -625,6 +636,10 @@ def _selection_record(v: Validation, chosen: dict, basis: dict, scheme: str, ref
     """The JSON-able account of one model's choice (``selection.json``, ``table.md``)."""
     rec = {"how": v.how, "folds": v.n_folds, "metric": v.metric, "scheme": scheme, "chosen": dict(chosen),
            "scores": {m: {c[0]: float(s) for c, s in zip(v.candidates[m], v.scores(m))} for m in v.errors},
+           "fold_kinds": list(v.fold_kinds),
+           # per candidate and fold (null: failed), so how well each kind of fold predicts a test can be measured
+           "fold_scores": {m: {c[0]: [None if not np.isfinite(x) else float(x) for x in row]
+                               for c, row in zip(v.candidates[m], v.errors[m])} for m in v.errors},
            "failures": list(v.failures)}
     if scheme == "pooled":
         rec["pool_reference"] = reference

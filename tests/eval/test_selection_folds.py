@@ -65,3 +65,18 @@ def test_unknown_mode_is_refused():
     with pytest.raises(ValueError, match=r"selection.single_trial must be one of blocks, blocks\+reperformance, "
                                          r"reperformance, got 'loo'"):
         protocol._folds([_Take(300)], [_Take(300)], 3, True, mode="loo")
+
+
+def test_fold_kinds_name_what_each_fold_validates_on(shared_data):
+    """selection.json's fold_kinds: real takes through _folds (slice_take marks blocks, the warp re-performances)."""
+    from sparsemocap.eval.takes import make_take
+
+    def take(seed, **kw):
+        return make_take("02_01", category="walking", seed=seed, data_root=shared_data, **kw)  # whole: 3 blocks fit
+
+    train, val = take(1), take(3)
+    again = take(53, warp={"tempo": [0.85, 1.15], "period_s": [1.5, 4.0]})
+    folds, _ = protocol._folds([train], [val], 3, True, reperformed=lambda: [again], mode="blocks+reperformance")
+    assert [protocol.fold_kind(va) for _, va in folds] == ["time block"] * 3 + ["re-performance"]
+    folds, how = protocol._folds([train, take(2)], [val, take(4)], 3, True)
+    assert how == "leave-one-trial-out" and [protocol.fold_kind(va) for _, va in folds] == ["held-out trial"] * 2
