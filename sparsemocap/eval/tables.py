@@ -7,12 +7,18 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
+
 from .protocol import COLUMNS
 
-__all__ = ["write_csv", "write_markdown", "margins", "write_selection", "seed_spread", "category_rows",
-           "category_table", "write_categories"]
+__all__ = ["write_csv", "write_markdown", "margins", "margin_interval", "write_selection", "seed_spread",
+           "category_rows", "category_table", "write_categories"]
 
 BASELINE_NAMES = ("knn", "pca", "lda", "polynomial")
+# Block bootstrap of a margin: 1 s blocks at 60 fps (consecutive frames' errors are far from independent),
+# 2000 resamples, a fixed seed so a table is reproduced exactly
+MARGIN_BLOCK_FRAMES = 60
+MARGIN_RESAMPLES = 2000
 
 
 def _fmt(v, digits=3):
@@ -33,11 +39,54 @@ def write_csv(results, path) -> Path:
     return path
 
 
+def margin_interval(ours: np.ndarray, base: np.ndarray, block: int = MARGIN_BLOCK_FRAMES,
+                    resamples: int = MARGIN_RESAMPLES, level: float = 0.95, seed: int = 0,
+                    min_blocks: int = 8) -> tuple[float, float]:
+    """Bootstrap interval of the margin (mean(base) − mean(ours)) / mean(base) over a take's frames.
+
+    A moving-block bootstrap: each resample is ⌈F / block⌉ blocks of ``block`` consecutive
+    frames starting at random frames (with replacement), cut to F frames, the same frames for
+    both methods (their errors are paired); the interval is the resampled margins' central
+    ``level`` quantiles. It says how much the margin of one test take could move with another
+    stretch of the same performance, not with another seed or trial. A take shorter than
+    ``min_blocks`` blocks gets shorter blocks (F // min_blocks frames), so that a resample
+    still mixes several stretches of it.
+
+    Parameters
+    ----------
+    ours, base : ndarray of shape (F,)
+        Per-frame errors of ours and of the baseline on the same test frames (cm).
+
+    Returns
+    -------
+    (low, high) : float
+        nan, nan for fewer than two frames.
+    """
+    ours, base = np.asarray(ours, float), np.asarray(base, float)
+    if ours.shape != base.shape or ours.ndim != 1:
+        raise ValueError(f"per-frame errors must be two (F,) arrays of one take, got {ours.shape} and {base.shape}")
+    F = len(ours)
+    if F < 2:
+        return float("nan"), float("nan")
+    block = max(1, min(int(block), F // min_blocks))
+    n_blocks = -(-F // block)
+    rng = np.random.default_rng(seed)
+    starts = rng.integers(0, F - block + 1, size=(resamples, n_blocks))
+    frames = (starts[:, :, None] + np.arange(block)).reshape(resamples, -1)[:, :F]
+    o, b = ours[frames].mean(axis=1), base[frames].mean(axis=1)
+    m = (b - o) / b
+    tail = 100 * (1 - level) / 2
+    lo, hi = np.percentile(m, [tail, 100 - tail])
+    return float(lo), float(hi)
+
+
 def margins(rows) -> dict:
     """Per motion: ours, the best baseline and the oracle in both RMS columns, and the relative margins.
 
     ``margin_vs_best_baseline`` is (best baseline − ours) / best baseline (positive:
-    ours is better); ``gap_to_oracle`` is (ours − oracle) / oracle.
+    ours is better); ``margin_interval`` its 95 % block-bootstrap interval over the
+    test frames (:func:`margin_interval`; rows with per-frame errors only);
+    ``gap_to_oracle`` is (ours − oracle) / oracle.
     """
     out = {}
     by_motion = {}
@@ -56,6 +105,9 @@ def margins(rows) -> dict:
                 e.update(best_baseline=best, best_baseline_value=base[best],
                          margin_vs_best_baseline=(base[best] - ours) / base[best] if base[best] else float("nan"),
                          beats_all_baselines=all(ours < v for v in base.values()))
+                po, pb = m["ours"].per_frame.get(col), m[best].per_frame.get(col)
+                if po is not None and pb is not None and len(po) == len(pb):
+                    e.update(margin_interval=margin_interval(po, pb))
             if "oracle" in m:
                 o = getattr(m["oracle"], col)
                 e.update(oracle=o, gap_to_oracle=(ours - o) / o if o else float("nan"))
@@ -64,6 +116,11 @@ def margins(rows) -> dict:
             d[col] = e
         out[motion] = d
     return out
+
+
+def _interval(e: dict) -> str:
+    lo, hi = e.get("margin_interval", (float("nan"), float("nan")))
+    return "" if math.isnan(lo) else f"{100 * lo:+.1f} … {100 * hi:+.1f} %"
 
 
 def write_markdown(results, path, command: str = "", config_source: str = "") -> Path:
@@ -89,19 +146,22 @@ def write_markdown(results, path, command: str = "", config_source: str = "") ->
                      _fmt(r.mpjpe_cm), _fmt(r.jitter_ratio, 2), _fmt(r.time_s, 2), str(r.frames), r.note]
             lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "## Ours against the best baseline and the oracle", "",
-              "| motion | ours RMS | best baseline | its RMS | margin | oracle RMS | gap to oracle | ours HF-RMS | best baseline HF | margin HF | beats all (RMS, HF) | below mean-pose |",
-              "|" + "---|" * 12]
+              "| motion | ours RMS | best baseline | its RMS | margin | 95 % interval | oracle RMS | gap to oracle | ours HF-RMS | best baseline HF | margin HF | 95 % interval HF | beats all (RMS, HF) | below mean-pose |",
+              "|" + "---|" * 14]
     for motion, d in margins(all_rows).items():
         a, b = d["rms_cm"], d["rms_heading_free_cm"]
         lines.append("| " + " | ".join([
             motion, _fmt(a["ours"]), a.get("best_baseline", ""), _fmt(a.get("best_baseline_value", float("nan"))),
-            f"{100 * a.get('margin_vs_best_baseline', float('nan')):+.1f} %", _fmt(a.get("oracle", float("nan"))),
+            f"{100 * a.get('margin_vs_best_baseline', float('nan')):+.1f} %", _interval(a),
+            _fmt(a.get("oracle", float("nan"))),
             f"{100 * a.get('gap_to_oracle', float('nan')):+.1f} %", _fmt(b["ours"]),
             f"{b.get('best_baseline', '')} {_fmt(b.get('best_baseline_value', float('nan')))}",
-            f"{100 * b.get('margin_vs_best_baseline', float('nan')):+.1f} %",
+            f"{100 * b.get('margin_vs_best_baseline', float('nan')):+.1f} %", _interval(b),
             f"{'yes' if a.get('beats_all_baselines') else 'no'}, {'yes' if b.get('beats_all_baselines') else 'no'}",
             "yes" if a.get("below_mean_pose") else "no"]) + " |")
-    lines += ["", "Margin: (best baseline − ours) / best baseline, positive when ours is better. "
+    lines += ["", "Margin: (best baseline − ours) / best baseline, positive when ours is better; its 95 % interval "
+              f"is a block bootstrap over the test frames ({MARGIN_BLOCK_FRAMES}-frame blocks, at least 8 per take, "
+              f"{MARGIN_RESAMPLES} resamples; another stretch of the same take, not another seed or trial). "
               "Gap to oracle: (ours − oracle) / oracle.", "", "## Parameter choice (training data only)", ""]
     for res in results:
         sel = res.selection
