@@ -36,3 +36,37 @@ def find_resource(kind: str, name: str) -> Path:
             return candidate
     known = sorted(p.name for p in folder.glob("*.yaml"))
     raise FileNotFoundError(f"no {kind} file {name!r} here or in {folder} (known: {', '.join(known) or 'none'})")
+
+
+class OutputError(ValueError):
+    """An output path a command cannot write (its message names the path and why)."""
+
+
+def prepare_output(path, directory: bool = False) -> Path:
+    """Make ``path``'s folder (or ``path`` itself with ``directory``) and check it can be written, before any work.
+
+    A verb calls this first, so that a mistyped or read-only output costs nothing
+    instead of failing after the training or decoding it was to hold.
+
+    Raises
+    ------
+    OutputError
+        Naming ``path`` and the reason (a file where a folder is needed, a folder
+        that cannot be made, no write permission).
+    """
+    import os
+
+    p = Path(path)
+    folder = p if directory else p.parent
+    if not directory and p.is_dir():
+        raise OutputError(f"{p}: is a folder; give a file name")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        blocker = next(a for a in (folder, *folder.parents) if a.exists())
+        raise OutputError(f"{p}: {blocker} is a file, not a folder") from None
+    except OSError as e:
+        raise OutputError(f"{p}: cannot make the folder {folder}: {e.strerror or e}") from None
+    if not os.access(folder, os.W_OK):
+        raise OutputError(f"{p}: the folder {folder} is not writable")
+    return p

@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from sparsemocap.resources import OutputError, prepare_output
+
 __all__ = ["register", "train_models", "reconstruct_motion"]
 
 ARTIFACT_KIND = "sparsemocap-methods"
@@ -100,7 +102,8 @@ def _cmd_train(args) -> int:
 
     try:
         cfg = load_train_config(args.config)
-    except ConfigError as e:
+        prepare_output(args.output)
+    except (ConfigError, OutputError) as e:
         return _err(str(e))
     if args.data:
         cfg["data_root"] = args.data
@@ -148,8 +151,10 @@ def _cmd_eval(args) -> int:
         else:
             keep |= set(cfg["mixed"]["motions"])
         cfg["motions"] = [m for m in cfg["motions"] if m["name"] in keep]
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out = prepare_output(args.out, directory=True)
+    except OutputError as e:
+        return _err(str(e))
     progress = Progress(args.quiet)
     t0 = time.perf_counter()
     results = evaluate(cfg, progress, threads=args.threads or None)
@@ -230,8 +235,9 @@ def _cmd_reconstruct(args) -> int:
     if bool(args.recording) == bool(args.motion):
         return _err("give either --motion TRIAL (a trial id such as 02_02, an .amc or a .bvh) or --recording run.mcap")
     try:
+        prepare_output(args.output)
         methods, prov = _load_methods(args.model)
-    except ArtifactError as e:
+    except (ArtifactError, OutputError) as e:
         return _err(str(e))
     if args.recording:
         return _reconstruct_recording(args, methods, prov)

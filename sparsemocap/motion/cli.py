@@ -35,7 +35,10 @@ def _info(args) -> int:
 
 
 def _convert(args) -> int:
+    from sparsemocap.resources import prepare_output
+
     from .bvh import write_bvh
+    prepare_output(args.output)  # an OutputError (a ValueError) is reported like a bad input, before the load
     m = _load(args)
     if args.start is not None or args.stop is not None:
         m = m.cut(args.start or 0, args.stop)

@@ -44,7 +44,14 @@ def _main(args) -> int:
         print(f"sparsemocap demo: error: the test trial {args.trial} is also a training trial; "
               f"choose a held-out one", file=sys.stderr)
         return 2
-    return run_demo(Path(args.out), args.trial, tuple(args.train), args.seed, args.cache, args.timeout)
+    from sparsemocap.resources import OutputError, prepare_output
+
+    try:
+        out = prepare_output(args.out, directory=True)
+    except OutputError as e:
+        print(f"sparsemocap demo: error: {e}", file=sys.stderr)
+        return 2
+    return run_demo(out, args.trial, tuple(args.train), args.seed, args.cache, args.timeout)
 
 
 def _scene_yaw(trial: str) -> tuple[float, float]:

@@ -30,9 +30,25 @@ def _parse_frames(text: str) -> tuple[int, int]:
     return a, b
 
 
+def _checked_output(path) -> str | None:
+    """The error message if ``path`` cannot be written (checked before any synthesis), else None."""
+    from sparsemocap.resources import OutputError, prepare_output
+
+    try:
+        prepare_output(path)
+    except OutputError as exc:
+        return str(exc)
+    return None
+
+
 def _cmd_synth(args) -> int:
     from sparsemocap.motion.data import DataNotFoundError
     from sparsemocap.sensors.dataset import DEFAULT_CUTOFF_HZ, DatasetError, synth_dataset
+
+    bad = _checked_output(args.output)
+    if bad:
+        sys.stderr.write(f"error: {bad}\n")
+        return 2
 
     sites, params, traj = None, None, None
     if args.config:
@@ -110,6 +126,10 @@ def _cmd_simulate_collect(args) -> int:
     from sparsemocap.sensors.collection import SimulatedUser, simulate_collection
     from sparsemocap.sensors.dataset import THESIS_CATEGORIES, DatasetError, TrainingDataset
 
+    bad = _checked_output(args.output)
+    if bad:
+        sys.stderr.write(f"error: {bad}\n")
+        return 2
     try:
         from pathlib import Path
 
