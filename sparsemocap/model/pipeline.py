@@ -92,8 +92,8 @@ def history_clips(successor: np.ndarray, states: np.ndarray, history: int) -> np
     return out
 
 
-class FeatureViterbi(WindowedViterbi):
-    """:class:`WindowedViterbi` for the ``"feature"`` emission with observation history and a feature category vote.
+class _FeatureObservations:
+    """What :class:`FeatureViterbi` adds to a lattice (mixed in before it): history stacking and the category source.
 
     Each pushed observation is one window's weighted PCA features (r,). It is
     stacked with the ``history`` previous ones (lag 0 first; NaN rows until that
@@ -133,6 +133,16 @@ class FeatureViterbi(WindowedViterbi):
             stacked[: len(recent)] = recent
             return super().push(stacked, category)
         return super().push(x, category)
+
+
+class FeatureViterbi(_FeatureObservations, WindowedViterbi):
+    """:class:`WindowedViterbi` for the ``"feature"`` emission with observation history and a feature category
+    vote or filter (:class:`_FeatureObservations`)."""
+
+
+class FeatureJumpViterbi(_FeatureObservations, JumpViterbi):
+    """:class:`~sparsemocap.model.jump.JumpViterbi` (paths that may jump) with the same observation history and
+    category vote or filter as :class:`FeatureViterbi`: the mixed model's category filter with jumps."""
 
 
 class ReconstructionModel(BaseEstimator):
@@ -216,8 +226,9 @@ class ReconstructionModel(BaseEstimator):
         (:class:`~sparsemocap.model.jump.JumpViterbi`), so the lattice can leave
         the action graph where the observation asks for a clip no edge reaches.
         None (the thesis): edges only. Needs the exact decoder (no
-        ``candidate_clusters`` / ``max_candidates``), ``prior="carry"``,
-        ``feature_history=0`` and ``category_source="variation"``.
+        ``candidate_clusters`` / ``max_candidates``) and ``prior="carry"``; with
+        ``feature_history`` or a feature category source it decodes with
+        :class:`FeatureJumpViterbi`.
     single_path_radius : float or None, default=None
         ρ₀ > 0, a confidence gate on eq. 23's blend (needs ``emission="feature"``):
         the observation's distance to its nearest state template in units of the
@@ -369,16 +380,12 @@ class ReconstructionModel(BaseEstimator):
                              f"emission='feature', got emission={self.emission!r}")
         if self.category_source == "filter":
             switch_probability(self.category_dwell, self.hop_, clips.fps)  # refuses a dwell of one hop or less
-        if self.transition_jump is not None:  # JumpViterbi: the exact carried lattice, without the add-ons
+        if self.transition_jump is not None:  # JumpViterbi: the exact carried lattice, without beams
             unsupported = {k: v for k, v in (("candidate_clusters", self.candidate_clusters),
                                              ("max_candidates", self.max_candidates))
                            if v is not None}
             if self.prior != "carry":
                 unsupported["prior"] = self.prior
-            if self.feature_history:
-                unsupported["feature_history"] = self.feature_history
-            if self.category_source != "variation":
-                unsupported["category_source"] = self.category_source
             if unsupported:
                 raise ValueError(f"transition_jump={self.transition_jump} decodes exactly with the carried lattice; "
                                  f"it cannot be combined with {unsupported} (use the defaults)")
@@ -492,19 +499,15 @@ class ReconstructionModel(BaseEstimator):
         W = self.pca_.window_shape_[1]
         return YawRateTracker(self.clips_.fps, site_weights(W, getattr(self, "heading_sites", "ankles")))
 
-    def viterbi(self) -> WindowedViterbi | JumpViterbi:
+    def viterbi(self) -> WindowedViterbi | JumpViterbi:  # FeatureViterbi / FeatureJumpViterbi are subclasses
         """A fresh :class:`WindowedViterbi` with this model's decoding parameters.
 
-        With ``transition_jump``: a :class:`~sparsemocap.model.jump.JumpViterbi` (same ``reset``/``push``).
+        With ``transition_jump``: a :class:`~sparsemocap.model.jump.JumpViterbi` (same ``reset``/``push``), or
+        :class:`FeatureJumpViterbi` with the feature history or category vote / filter.
         Either applies ``single_path_radius``'s gate to the paths its ``push`` returns.
         """
         check_is_fitted(self)
         radius = getattr(self, "single_path_radius", None)  # artifacts from before the option: eq. 23 always
-        if getattr(self, "transition_jump", None) is not None:  # artifacts from before the option: edges only
-            return JumpViterbi(self.hmm_, self.transition_jump, self.window, self.n_paths, self.p_threshold,
-                               self.category_bonus, self.state_category_, single_path_radius=radius)
-        args = (self.hmm_, self.window, self.n_paths, self.p_threshold, self.category_bonus,
-                self.state_category_, self.candidate_clusters, self.prior, self.max_candidates)
         vote = getattr(self, "category_vote_", None)
         filt = None
         if getattr(self, "category_source", "variation") == "filter":
@@ -513,10 +516,15 @@ class ReconstructionModel(BaseEstimator):
             filt = CategoryFilter(vote, sigma, switch_probability(self.category_dwell, self.hop_, self.clips_.fps),
                                   self.category_confidence)
             vote = None
-        if self.emission == "feature" and (self.feature_history > 0 or vote is not None or filt is not None):
-            return FeatureViterbi(*args, history=self.feature_history, category_vote=vote, category_filter=filt,
-                                  single_path_radius=radius)
-        return WindowedViterbi(*args, single_path_radius=radius)
+        extras = self.emission == "feature" and (self.feature_history > 0 or vote is not None or filt is not None)
+        inputs = dict(history=self.feature_history, category_vote=vote, category_filter=filt) if extras else {}
+        if getattr(self, "transition_jump", None) is not None:  # artifacts from before the option: edges only
+            args = (self.hmm_, self.transition_jump, self.window, self.n_paths, self.p_threshold,
+                    self.category_bonus, self.state_category_)
+            return (FeatureJumpViterbi if extras else JumpViterbi)(*args, single_path_radius=radius, **inputs)
+        args = (self.hmm_, self.window, self.n_paths, self.p_threshold, self.category_bonus,
+                self.state_category_, self.candidate_clusters, self.prior, self.max_candidates)
+        return (FeatureViterbi if extras else WindowedViterbi)(*args, single_path_radius=radius, **inputs)
 
     def decoder(self) -> "ReconstructionDecoder":
         """A fresh incremental decoder + blender."""

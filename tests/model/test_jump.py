@@ -205,12 +205,52 @@ def test_tiny_jump_decodes_as_the_edge_lattice(fitted, takes):
     assert b.viterbi.jumps_ == 0
 
 
-def test_refuses_beams_and_add_ons(takes):
+def test_refuses_beams(takes):
     with pytest.raises(ValueError, match="transition_jump=0.5 .*'candidate_clusters'"):
         ReconstructionModel(emission="feature", start="uniform", n_clusters=4, transition_jump=0.5,
                             candidate_clusters=2).fit(takes)
+    with pytest.raises(ValueError, match="transition_jump=0.5 .*'prior': 'window'"):
+        ReconstructionModel(emission="feature", start="uniform", n_clusters=4, transition_jump=0.5,
+                            prior="window").fit(takes)
     with pytest.raises(ValueError, match="transition_jump"):
         ReconstructionModel(transition_jump=1.0).fit(takes)
+
+
+def _observations(model, sensors):
+    s = sensors
+    return model.observe(np.stack([s[i : i + model.length] for i in range(0, len(s) - model.length + 1, model.hop_)]))
+
+
+def test_jumps_with_the_category_filter_are_the_filter_then_the_jump_lattice(takes):
+    """FeatureJumpViterbi = a CategoryFilter run on the observations, its category handed to a plain JumpViterbi."""
+    from sparsemocap.model.pipeline import FeatureJumpViterbi
+
+    m = ReconstructionModel(emission="feature", start="uniform", n_clusters=4, threshold=0.5, transition_jump=0.5,
+                            category_source="filter", category_dwell=1.0, category_bonus=30.0).fit(takes)
+    combined = m.viterbi()
+    assert isinstance(combined, FeatureJumpViterbi)
+    plain = JumpViterbi(m.hmm_, 0.5, m.window, m.n_paths, m.p_threshold, m.category_bonus, m.state_category_)
+    filt = m.viterbi().category_filter  # a fresh filter with the model's parameters
+    sensors = np.concatenate([takes[0].sensors, takes[2].sensors])  # walk, then the arm motion: a category switch
+    cats = []
+    for o in _observations(m, sensors):
+        c = filt.update(np.asarray(o, float))
+        cats.append(c)
+        a, b = combined.push(o), plain.push(o, c)
+        np.testing.assert_array_equal(a.path_states, b.path_states)
+        np.testing.assert_array_equal(a.weights, b.weights)
+    assert len({c for c in cats if c is not None}) == 2  # the filter did follow the switch: the bonus moved
+
+
+def test_jumps_with_feature_history_stack_the_previous_windows(takes):
+    m = ReconstructionModel(emission="feature", start="uniform", n_clusters=4, threshold=0.5, transition_jump=0.5,
+                            feature_history=1).fit(takes)
+    combined = m.viterbi()
+    plain = JumpViterbi(m.hmm_, 0.5, m.window, m.n_paths, m.p_threshold)
+    obs = _observations(m, takes[1].sensors)
+    for t, o in enumerate(obs):
+        stacked = np.stack([o, obs[t - 1] if t else np.full(len(o), np.nan)])  # lag 0 first; lag 1 unseen at t = 0
+        np.testing.assert_array_equal(combined.push(o).path_states, plain.push(stacked).path_states)
 
 
 def test_artifact_carries_the_parameter(takes, tmp_path):
