@@ -165,8 +165,10 @@ class JumpViterbi:
         self.state_category = None if state_category is None else np.asarray(state_category)
         self._trans_in = hmm.log_trans_in_
         self._trans_out = hmm.log_trans_
-        self._out_max = np.maximum.reduceat(hmm.log_trans_.data, hmm.log_trans_.indptr[:-1]) \
-            if hmm.log_trans_.nnz else np.zeros(0)  # every state has an out-edge (ClipHMM.fit checks)
+        # each state's best out-edge (-inf for a state without one: it relaxes nothing either way)
+        self._out_max = np.full(hmm.n_states_, -np.inf)
+        lt = hmm.log_trans_
+        np.maximum.at(self._out_max, np.repeat(np.arange(hmm.n_states_), np.diff(lt.indptr)), lt.data)
         self._scratch = np.full(hmm.n_states_, -np.inf)  # max_product_forward's, kept all -inf between steps
         self._log_stay = float(np.log1p(-self.epsilon))
         self._log_jump = float(np.log(self.epsilon) - np.log(hmm.n_states_))

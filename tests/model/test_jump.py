@@ -261,3 +261,13 @@ def test_artifact_carries_the_parameter(takes, tmp_path):
     assert back.transition_jump == 0.25 and isinstance(back.viterbi(), JumpViterbi)
     s = takes[0].sensors[:120]
     np.testing.assert_array_equal(back.reconstruct(s)[0], m.reconstruct(s)[0])
+
+
+def test_a_state_without_out_edges_is_pruned_safely():
+    """The last state has no edge out (a hand-made HMM; ClipHMM.fit refuses that): the pruned step still equals the full one."""
+    trans = np.array([[0.5, 0.5, 0.0], [0.2, 0.0, 0.8], [0.0, 0.0, 0.0]])
+    hmm = _StubHMM(trans, np.log(np.array([[0.2, 0.3, 0.5], [0.6, 0.3, 0.1], [0.1, 0.1, 0.8]])))
+    pruned, full = JumpViterbi(hmm, 0.3, window=3, n_paths=2), JumpViterbi(hmm, 0.3, window=3, n_paths=2)
+    full._trans_out = None
+    for t in range(3):
+        np.testing.assert_array_equal(pruned.push(t).path_states, full.push(t).path_states)
