@@ -137,17 +137,21 @@ FEATURE_JUMP = {"emission": "feature", "start": "uniform", "threshold": 0.5, "fe
 
 
 @pytest.mark.parametrize("variant", ["thesis", "heading_tau", "feature-gyro", "feature-aligned", "feature-filter",
-                                     "feature-jump", "feature-jump-gated"])
+                                     "feature-jump", "feature-jump-gated", "feature-filter-jump"])
 def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, variant):
     """The three graph stages, one window at a time, give exactly the offline decoder's poses."""
     from sparsemocap.model import load_model
     from sparsemocap.pipeline.training import train_models
 
-    if variant == "feature-filter":
-        paths = train_models(("02_01", "02_08"), seed=1, methods=(), model_params=FEATURE_FILTER, cache=tmp_path,
+    if variant in ("feature-filter", "feature-filter-jump"):
+        # the mixed model's filter, and the same with paths that may jump (FeatureJumpViterbi) and aligned playback
+        params = FEATURE_FILTER if variant == "feature-filter" else \
+            {**FEATURE_FILTER, "playback": "aligned", "transition_jump": 0.5, "single_path_radius": 1.0}
+        paths = train_models(("02_01", "02_08"), seed=1, methods=(), model_params=params, cache=tmp_path,
                              data_root=shared_data, log=lambda msg: None)
         model = load_model(paths["ours"])
         assert len(stages.category_names(model)) == 2
+        assert type(model.viterbi()).__name__ == ("FeatureViterbi" if variant == "feature-filter" else "FeatureJumpViterbi")
     elif variant in ("feature-jump", "feature-jump-gated"):
         params = FEATURE_JUMP if variant == "feature-jump" else {**FEATURE_JUMP, "single_path_radius": 1.5}
         paths = train_models(("02_01",), seed=1, methods=(), model_params=params, cache=tmp_path,
@@ -173,7 +177,8 @@ def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, va
     dec, bl = stages.PathDecoder(model), stages.PoseBlender(model)
     R, P = [], []
     for o, d in _observe_and_decode(model, samples, dec):
-        assert len(d.end_offsets) == (len(d.weights) if variant.startswith(("feature-aligned", "feature-jump")) else 0)
+        aligned = variant.startswith(("feature-aligned", "feature-jump")) or variant == "feature-filter-jump"
+        assert len(d.end_offsets) == (len(d.weights) if aligned else 0)
         r, root, pos = bl.step(d.path_states[:, -1], d.weights, d.stopped, sensed_dheading=o.sensed_dheading,
                                end_offsets=d.end_offsets)
         R.append(r)
