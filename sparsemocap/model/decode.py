@@ -72,7 +72,7 @@ import numpy as np
 from .hmm import (_BLOCK_EDGES, ClipHMM, _gather_add_max, best_predecessors, csr_row_positions, max_product_forward,
                   max_product_scores)
 
-__all__ = ["WindowedViterbi", "DecodedPaths", "select_paths", "gate_paths", "nearest_template_spacings"]
+__all__ = ["WindowedViterbi", "DecodedPaths", "select_paths", "gate_paths", "nearest_template_spacings", "top_states"]
 
 
 @dataclass
@@ -101,6 +101,17 @@ class DecodedPaths:
     def states(self) -> np.ndarray:
         """Current state (last column) of each kept path."""
         return self.path_states[:, -1]
+
+
+def top_states(z: np.ndarray, v: int) -> np.ndarray:
+    """Indices of the v highest scores, best first: ``np.argsort(-z, kind="stable")[:v]`` (ties: the lowest
+    index first) without sorting all n scores."""
+    neg = -np.asarray(z, float)
+    if v >= len(neg):
+        return np.argsort(neg, kind="stable")[:v]
+    cut = np.partition(neg, v - 1)[v - 1]
+    cand = np.flatnonzero(neg <= cut)  # every score at least the v-th best, in index order
+    return cand[np.argsort(neg[cand], kind="stable")[:v]]
 
 
 def select_paths(log_scores: np.ndarray, p_threshold: float) -> tuple[np.ndarray, np.ndarray]:
@@ -577,9 +588,7 @@ class WindowedViterbi:
             self._prev_carried = carried
         self.n_steps_ += 1
         v = min(self.n_paths, int(np.count_nonzero(np.isfinite(z_c))))
-        neg = -z_c
-        top = np.argpartition(neg, v - 1)[:v] if v < len(z_c) else np.arange(len(z_c))  # v of them either way
-        top = top[np.argsort(neg[top], kind="stable")]
+        top = top_states(z_c, v)
         final = cand[top]
         self._prev_top = final if self.prior == "carry" else None
         paths = self._backtrack(final)

@@ -57,7 +57,7 @@ from collections import deque
 
 import numpy as np
 
-from .decode import DecodedPaths, _check_radius, gate_paths, nearest_template_spacings, select_paths
+from .decode import DecodedPaths, _check_radius, gate_paths, nearest_template_spacings, select_paths, top_states
 from .hmm import ClipHMM, max_product_forward, max_product_scores
 
 __all__ = ["JumpViterbi", "jump_scores"]
@@ -221,7 +221,7 @@ class JumpViterbi:
         self._z = z
         self.n_steps_ += 1
         v = min(self.n_paths, int(np.isfinite(z).sum()))
-        top = _top(z, v)
+        top = top_states(z, v)
         paths = self._backtrack(top)
         scores = z[top]
         keep, d = select_paths(scores, self.p_threshold)
@@ -262,12 +262,3 @@ class JumpViterbi:
             paths[r] = row[::-1]
         return paths
 
-
-def _top(z: np.ndarray, v: int) -> np.ndarray:
-    """``np.argsort(-z, kind="stable")[:v]`` (ties: the lowest index first) without sorting all n scores."""
-    neg = -z
-    if v >= len(neg):
-        return np.argsort(neg, kind="stable")[:v]
-    cut = np.partition(neg, v - 1)[v - 1]
-    cand = np.flatnonzero(neg <= cut)  # every score at least the v-th best, in index order
-    return cand[np.argsort(neg[cand], kind="stable")[:v]]

@@ -107,7 +107,7 @@ def test_pruned_step_is_the_full_step_bit_for_bit(spread):
 
 
 def test_top_states_as_a_stable_sort():
-    from sparsemocap.model.jump import _top
+    from sparsemocap.model.decode import top_states as _top
     rng = np.random.default_rng(0)
     for _ in range(50):
         z = np.round(rng.normal(size=60), 1)  # many ties
