@@ -182,6 +182,12 @@ mixed:
                              heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, category_source: filter,
                              category_dwell: 2.0, category_scale: 2.0, category_confidence: 0.5, category_bonus: 30.0,
                              playback: aligned, transition_frames: [4, 8]}
+    # the single-motion choice's lattice (paths that may jump, gated blend) with the category filter
+    # (FeatureJumpViterbi): docs/results.md, "Why this selection", item 7 (written before its run)
+    feature-filter-jump: {emission: feature, start: uniform, threshold: 0.6, feature_scale: 0.5,
+                          heading_tau: [0.1, 1.0], heading_source: gyro, category_source: filter,
+                          category_dwell: 2.0, category_scale: 2.0, category_confidence: 0.5, category_bonus: 30.0,
+                          playback: aligned, transition_frames: 8, transition_jump: 0.5, single_path_radius: 1.0}
 
 # Mocap frames dropped at the start of a trial (after a BVH's frame-0 reference pose): the two BVH
 # conversions jump in their first frames (over 20 g of ideal acceleration in frames 2-7).
