@@ -24,6 +24,7 @@ from pathlib import Path
 
 from threadpoolctl import threadpool_limits
 
+from sparsemocap.eval.cli import default_jobs
 from sparsemocap.eval.config import load_eval_config
 from sparsemocap.eval.methods import BASELINES, make_method
 from sparsemocap.eval.protocol import Progress, _seed, candidates, evaluate
@@ -71,6 +72,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default=None, help="eval config (default config/eval.yaml)")
     ap.add_argument("--skip-eval", action="store_true", help="only time training")
+    ap.add_argument("--jobs", type=int, default=0, help="evaluation worker processes (default 0: as `sparsemocap eval`)")
     ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "train_eval.json"))
     args = ap.parse_args(argv)
     cfg = load_eval_config(args.config)
@@ -83,8 +85,9 @@ def main(argv=None) -> int:
               f"(+ {res['training']['synth_s']:.1f} s sensor synthesis), baselines {res['training']['baselines_fit_s']:.1f} s")
         if not args.skip_eval:
             t0 = time.perf_counter()
-            results = evaluate(cfg, Progress(quiet=True), threads=None)
-            res["evaluation"] = {"seconds": time.perf_counter() - t0, "rows": sum(len(r.rows) for r in results)}
+            results = evaluate(cfg, Progress(quiet=True), threads=1, jobs=args.jobs or default_jobs())
+            res["evaluation"] = {"seconds": time.perf_counter() - t0, "rows": sum(len(r.rows) for r in results),
+                                 "jobs": args.jobs or default_jobs()}
             print(f"full evaluation: {res['evaluation']['seconds']:.1f} s, {res['evaluation']['rows']} rows")
     res["machine"]["load_avg_1min_at_end"] = os.getloadavg()[0]
     res["targets"] = {"training_all_five_s": 30.0, "full_evaluation_s": 180.0}

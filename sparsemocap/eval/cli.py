@@ -28,6 +28,16 @@ __all__ = ["register", "train_models", "reconstruct_motion"]
 ARTIFACT_KIND = "sparsemocap-methods"
 
 
+def default_jobs() -> int:
+    """One evaluation worker per CPU this process may run on."""
+    import os
+
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
 def _err(msg: str) -> int:
     print(f"sparsemocap: error: {msg}", file=sys.stderr)
     return 2
@@ -157,7 +167,7 @@ def _cmd_eval(args) -> int:
         return _err(str(e))
     progress = Progress(args.quiet)
     t0 = time.perf_counter()
-    results = evaluate(cfg, progress, threads=args.threads or None)
+    results = evaluate(cfg, progress, threads=args.threads or None, jobs=args.jobs or default_jobs())
     command = "sparsemocap " + " ".join(shlex.quote(a) for a in (args.argv or sys.argv[1:]))
     write_csv(results, out / "table.csv")
     write_markdown(results, out / "table.md", command=command, config_source=cfg["_source"])
@@ -310,6 +320,9 @@ def register(sub) -> None:
                    help="noise seeds overriding the config's seeds (for seed-sensitivity runs)")
     p.add_argument("--data", help="CMU data folder")
     p.add_argument("--threads", type=int, default=1, help="BLAS threads (default 1: fastest on a shared machine; 0 = library default)")
+    p.add_argument("-j", "--jobs", type=int, default=0, metavar="N",
+                   help="worker processes for the models' validations and tests (default 0: one per CPU; 1 = none); "
+                        "the results do not depend on it")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines, no table on stdout")
     p.set_defaults(func=_cmd_eval, argv=None)
 

@@ -754,82 +754,150 @@ def _canon_idx(skeleton):
     return canonical_indices(skeleton)
 
 
-def evaluate(cfg: dict, progress=None, threads: int | None = 1) -> list[MotionResult]:
+def _test_take(cfg: dict, cache: _TakeCache, m: dict, skeleton) -> EvalTake:
+    """The test take of motion spec ``m`` (a re-performance for a same-trial motion)."""
+    seeds, rp = cfg["seeds"], cfg["reperformance"]
+    if m["same_trial"]:
+        return cache.get(m["test"], category=m["category"], seed=_seed(seeds["test"], 0), skeleton=skeleton,
+                         warp={"tempo": rp["tempo"], "period_s": rp["period_s"]}, jitter=rp["mounting_jitter_deg"])
+    return cache.get(m["test"], category=m["category"], seed=_seed(seeds["test"], 0), skeleton=skeleton)
+
+
+def _single_motion_takes(cfg: dict, cache: _TakeCache, m: dict):
+    """Training, validation and test takes of one single-motion model, and its re-performances (a callable)."""
+    seeds, rp = cfg["seeds"], cfg["reperformance"]
+    ref = load_trial(m["train"][0], cfg["data_root"]).skeleton
+    train = [cache.get(t, category=m["category"], seed=_seed(seeds["train"], i), skeleton=ref) for i, t in enumerate(m["train"])]
+    val = [cache.get(t, category=m["category"], seed=_seed(seeds["validation"], i), skeleton=ref) for i, t in enumerate(m["train"])]
+    warp = {"tempo": rp["tempo"], "period_s": rp["period_s"]}
+
+    def reperformed():
+        return [cache.get(t, category=m["category"], seed=_seed(seeds["validation"], 50 + i), skeleton=ref, warp=warp,
+                          jitter=rp["mounting_jitter_deg"]) for i, t in enumerate(m["train"])]
+
+    return train, val, _test_take(cfg, cache, m, ref), reperformed
+
+
+def _validate_single(cfg: dict, m: dict, progress, cache: _TakeCache | None = None) -> Validation:
+    """Validation of one single-motion model (a task of :func:`evaluate`; its own take cache in a worker)."""
+    cache = cache or _TakeCache(cfg)
+    progress(f"{m['name']}: preparing {', '.join(m['train'])} (train) and {m['test']} (test)")
+    train, val, _, reperformed = _single_motion_takes(cfg, cache, m)
+    return validate_motion(m["name"], train, val, cfg, m["params"], progress, reperformed=reperformed)
+
+
+def _test_single(cfg: dict, m: dict, v: Validation, chosen: dict, record: dict, progress,
+                 cache: _TakeCache | None = None) -> MotionResult:
+    """Fit and test one single-motion model on its chosen candidates (a task of :func:`evaluate`)."""
+    cache = cache or _TakeCache(cfg)  # in a worker: the same takes again (they are deterministic)
+    train, _, test, _ = _single_motion_takes(cfg, cache, m)
+    res = fit_and_test(m["name"], train, {m["name"]: (test, m["category"])}, cfg, v, chosen, record, progress,
+                       same_trial={m["name"]} if m["same_trial"] else set())
+    res.same_trial = m["same_trial"]
+    return res
+
+
+def _evaluate_mixed(cfg: dict, progress, cache: _TakeCache | None = None) -> MotionResult:
+    """Select, fit and test the mixed-motion model (a task of :func:`evaluate`)."""
+    cache = cache or _TakeCache(cfg)
+    seeds, rp = cfg["seeds"], cfg["reperformance"]
+    specs = {m["name"]: m for m in cfg["motions"]}
+    mixed = cfg["mixed"]
+    names = mixed["motions"]
+    progress(f"{mixed['name']}: one model on {', '.join(names)}")
+    ref = load_trial(specs[names[0]]["train"][0], cfg["data_root"]).skeleton
+    train, val, tests, same, again = [], [], {}, set(), []
+    k = 0
+    for n in names:
+        m = specs[n]
+        for t in m["train"]:
+            train.append(cache.get(t, category=m["category"], seed=_seed(seeds["train"], 100 + k), skeleton=ref))
+            val.append(cache.get(t, category=m["category"], seed=_seed(seeds["validation"], 100 + k), skeleton=ref))
+            again.append((t, m["category"], _seed(seeds["validation"], 150 + k)))
+            k += 1
+        label = f"{mixed['name']}: {n}"
+        tests[label] = (_test_take(cfg, cache, m, ref), m["category"])
+        if m["same_trial"]:
+            same.add(label)
+
+    def reperformed_all():
+        warp = {"tempo": rp["tempo"], "period_s": rp["period_s"]}
+        return [cache.get(t, category=c, seed=sd, skeleton=ref, warp=warp, jitter=rp["mounting_jitter_deg"])
+                for t, c, sd in again]
+
+    # the mixed model's folds follow selection.single_trial too (time blocks of every take, and with
+    # blocks+reperformance one more fold: the whole training set validated on re-performances of its takes)
+    return evaluate_motion(mixed["name"], train, val, tests, cfg, mixed["params"], progress, same_trial=same,
+                           record_categories=True, reperformed=reperformed_all, variants=mixed["variants"] or None)
+
+
+class _Done:
+    """The result of a task run at once (``jobs=1``): what a future's ``result()`` gives."""
+
+    def __init__(self, value):
+        self._value = value
+
+    def result(self):
+        return self._value
+
+
+def _in_worker(task, threads, quiet, *args):
+    """Run ``task(*args, progress)`` in a worker process: its own BLAS limit and progress lines."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(threads):
+        return task(*args, Progress(quiet))
+
+
+def evaluate(cfg: dict, progress=None, threads: int | None = 1, jobs: int = 1) -> list[MotionResult]:
     """Run the whole protocol of a checked eval config (:func:`sparsemocap.eval.config.load_eval_config`).
 
     ``threads`` caps the BLAS threads (None: library default); on a shared
     machine multi-threaded BLAS runs several times slower than one thread.
+    ``jobs`` > 1 runs the models' validations and tests in that many worker
+    processes (each single-motion model's validation, then its test, and the
+    mixed model whole, side by side); the results are the same as with one.
     """
-    if threads is not None:
+    if threads is not None and jobs <= 1:
         from threadpoolctl import threadpool_limits
         with threadpool_limits(threads):
-            return evaluate(cfg, progress, None)
+            return evaluate(cfg, progress, None, jobs)
     progress = progress or Progress()
-    cache = _TakeCache(cfg)
-    seeds = cfg["seeds"]
-    rp = cfg["reperformance"]
-    results, single = [], []
-    specs = {m["name"]: m for m in cfg["motions"]}
+    motions, mixed = cfg["motions"], cfg["mixed"]
+    if jobs <= 1:
+        cache = _TakeCache(cfg)
 
-    def test_of(m, skeleton):
-        if m["same_trial"]:
-            return cache.get(m["test"], category=m["category"], seed=_seed(seeds["test"], 0), skeleton=skeleton,
-                             warp={"tempo": rp["tempo"], "period_s": rp["period_s"]}, jitter=rp["mounting_jitter_deg"])
-        return cache.get(m["test"], category=m["category"], seed=_seed(seeds["test"], 0), skeleton=skeleton)
+        def submit(task, *args):
+            return _Done(task(*args, progress, cache))
+        pool = None
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
 
-    for m in cfg["motions"]:
-        progress(f"{m['name']}: preparing {', '.join(m['train'])} (train) and {m['test']} (test)")
-        ref = load_trial(m["train"][0], cfg["data_root"]).skeleton
-        train = [cache.get(t, category=m["category"], seed=_seed(seeds["train"], i), skeleton=ref) for i, t in enumerate(m["train"])]
-        val = [cache.get(t, category=m["category"], seed=_seed(seeds["validation"], i), skeleton=ref) for i, t in enumerate(m["train"])]
-        test = test_of(m, ref)
-        warp = {"tempo": rp["tempo"], "period_s": rp["period_s"]}
+        pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("fork"))
+        quiet = getattr(progress, "quiet", False)
+        progress(f"eval: {jobs} worker processes")
 
-        def reperformed(m=m, ref=ref):
-            return [cache.get(t, category=m["category"], seed=_seed(seeds["validation"], 50 + i), skeleton=ref, warp=warp,
-                              jitter=rp["mounting_jitter_deg"]) for i, t in enumerate(m["train"])]
-
-        v = validate_motion(m["name"], train, val, cfg, m["params"], progress, reperformed=reperformed)
-        single.append((m, train, test, v))
-    # every single-motion model's validation is known before any choice: the pooled scheme needs them all
-    sel = cfg["selection"]
-    chosen, basis = choose([s[3] for s in single], sel["scheme"], sel["pool_reference"])
-    for (m, train, test, v), ch, ba in zip(single, chosen, basis):
-        rec = _selection_record(v, ch, ba, sel["scheme"] if len(single) > 1 else "per-model", sel["pool_reference"], None)
-        res = fit_and_test(m["name"], train, {m["name"]: (test, m["category"])}, cfg, v, ch, rec, progress,
-                           same_trial={m["name"]} if m["same_trial"] else set())
-        res.same_trial = m["same_trial"]
-        results.append(res)
-    mixed = cfg["mixed"]
-    if mixed["motions"]:
-        names = mixed["motions"]
-        progress(f"{mixed['name']}: one model on {', '.join(names)}")
-        first = specs[names[0]]
-        ref = load_trial(first["train"][0], cfg["data_root"]).skeleton
-        train, val, tests, same, again = [], [], {}, set(), []
-        k = 0
-        for n in names:
-            m = specs[n]
-            for t in m["train"]:
-                et = cache.get(t, category=m["category"], seed=_seed(seeds["train"], 100 + k), skeleton=ref)
-                train.append(et)
-                val.append(cache.get(t, category=m["category"], seed=_seed(seeds["validation"], 100 + k), skeleton=ref))
-                again.append((t, m["category"], _seed(seeds["validation"], 150 + k)))
-                k += 1
-            label = f"{mixed['name']}: {n}"
-            tests[label] = (test_of(m, ref), m["category"])
-            if m["same_trial"]:
-                same.add(label)
-
-        def reperformed_all(ref=ref):
-            warp = {"tempo": rp["tempo"], "period_s": rp["period_s"]}
-            return [cache.get(t, category=c, seed=sd, skeleton=ref, warp=warp, jitter=rp["mounting_jitter_deg"])
-                    for t, c, sd in again]
-
-        # the mixed model's folds follow selection.single_trial too (time blocks of every take, and with
-        # blocks+reperformance one more fold: the whole training set validated on re-performances of its takes)
-        res = evaluate_motion(mixed["name"], train, val, tests, cfg, mixed["params"], progress, same_trial=same,
-                              record_categories=True, reperformed=reperformed_all, variants=mixed["variants"] or None)
-        results.append(res)
+        def submit(task, *args):
+            return pool.submit(_in_worker, task, threads, quiet, *args)
+    try:
+        # in workers the mixed model starts first: it is the longest task and needs nothing from the others
+        mixed_result = submit(_evaluate_mixed, cfg) if mixed["motions"] and pool is not None else None
+        validations = [submit(_validate_single, cfg, m) for m in motions]
+        validations = [f.result() for f in validations]
+        # every single-motion model's validation is known before any choice: the pooled scheme needs them all
+        sel = cfg["selection"]
+        chosen, basis = choose(validations, sel["scheme"], sel["pool_reference"])
+        tests = []
+        for m, v, ch, ba in zip(motions, validations, chosen, basis):
+            rec = _selection_record(v, ch, ba, sel["scheme"] if len(motions) > 1 else "per-model",
+                                    sel["pool_reference"], None)
+            tests.append(submit(_test_single, cfg, m, v, ch, rec))
+        results = [f.result() for f in tests]
+        if mixed["motions"]:
+            results.append((mixed_result or submit(_evaluate_mixed, cfg)).result())
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
     return results
 

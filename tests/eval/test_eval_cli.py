@@ -192,3 +192,21 @@ def test_eval_pooled_selection_and_the_category_gate_end_to_end(tmp_path, shared
     assert {r["test"] for r in rows} == {"mixed: walking", "mixed: running"}
     assert sum(r["chosen"] == "True" for r in rows) == 2  # the chosen candidate, once per test
     assert "| ours:" + mixed["chosen"]["ours"] + " <- |" in (out / "table.md").read_text()
+
+
+def test_eval_in_worker_processes_gives_the_same_tables(tmp_path, shared_data):
+    """--jobs 2 runs the models' validations and tests side by side; every figure but the timing is -j 1's."""
+    import json
+
+    cfg = tmp_path / "pooled.yaml"
+    cfg.write_text(POOLED.format(data=shared_data))
+    tables = {}
+    for jobs in (1, 2):
+        out = tmp_path / f"j{jobs}"
+        assert main(["eval", str(cfg), "--out", str(out), "-q", "--no-plots", "--jobs", str(jobs)]) == 0
+        with (out / "table.csv").open() as f:
+            rows = [{k: v for k, v in r.items() if k != "time_s"} for r in csv.DictReader(f)]
+        tables[jobs] = (rows, json.loads((out / "selection.json").read_text()),
+                        (out / "categories.csv").read_text())
+    assert len(tables[1][0]) > 20 and {r["motion"] for r in tables[1][0]} >= {"walking", "running", "mixed: walking"}
+    assert tables[2] == tables[1]
