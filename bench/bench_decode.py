@@ -272,7 +272,7 @@ def bench_size(models: dict, size_label: str, r: int, n_base: int, streams, args
         model.set_params(**{"candidate_clusters": None, "max_candidates": None, **dec_cfg})
         dec = model.decoder()
         if beam.get("relax_all"):
-            dec.viterbi._trans_out = None  # JumpViterbi without its pruning: every edge relaxed each step
+            dec.viterbi.prune = False  # JumpViterbi without its pruning: every edge relaxed each step
         elif beam:
             m = model
             dec.viterbi = WindowedViterbi(m.hmm_, m.window, m.n_paths, m.p_threshold, m.category_bonus, m.state_category_,

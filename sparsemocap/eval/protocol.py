@@ -754,12 +754,18 @@ def _canon_idx(skeleton):
     return canonical_indices(skeleton)
 
 
+def _warp(cfg: dict) -> dict:
+    """The re-performances' tempo curve (``reperformance`` of the config), as :func:`make_take` takes it."""
+    rp = cfg["reperformance"]
+    return {"tempo": rp["tempo"], "period_s": rp["period_s"]}
+
+
 def _test_take(cfg: dict, cache: _TakeCache, m: dict, skeleton) -> EvalTake:
     """The test take of motion spec ``m`` (a re-performance for a same-trial motion)."""
     seeds, rp = cfg["seeds"], cfg["reperformance"]
     if m["same_trial"]:
         return cache.get(m["test"], category=m["category"], seed=_seed(seeds["test"], 0), skeleton=skeleton,
-                         warp={"tempo": rp["tempo"], "period_s": rp["period_s"]}, jitter=rp["mounting_jitter_deg"])
+                         warp=_warp(cfg), jitter=rp["mounting_jitter_deg"])
     return cache.get(m["test"], category=m["category"], seed=_seed(seeds["test"], 0), skeleton=skeleton)
 
 
@@ -769,7 +775,7 @@ def _single_motion_takes(cfg: dict, cache: _TakeCache, m: dict):
     ref = load_trial(m["train"][0], cfg["data_root"]).skeleton
     train = [cache.get(t, category=m["category"], seed=_seed(seeds["train"], i), skeleton=ref) for i, t in enumerate(m["train"])]
     val = [cache.get(t, category=m["category"], seed=_seed(seeds["validation"], i), skeleton=ref) for i, t in enumerate(m["train"])]
-    warp = {"tempo": rp["tempo"], "period_s": rp["period_s"]}
+    warp = _warp(cfg)
 
     def reperformed():
         return [cache.get(t, category=m["category"], seed=_seed(seeds["validation"], 50 + i), skeleton=ref, warp=warp,
@@ -821,8 +827,7 @@ def _evaluate_mixed(cfg: dict, progress, cache: _TakeCache | None = None) -> Mot
             same.add(label)
 
     def reperformed_all():
-        warp = {"tempo": rp["tempo"], "period_s": rp["period_s"]}
-        return [cache.get(t, category=c, seed=sd, skeleton=ref, warp=warp, jitter=rp["mounting_jitter_deg"])
+        return [cache.get(t, category=c, seed=sd, skeleton=ref, warp=_warp(cfg), jitter=rp["mounting_jitter_deg"])
                 for t, c, sd in again]
 
     # the mixed model's folds follow selection.single_trial too (time blocks of every take, and with

@@ -132,6 +132,11 @@ class JumpViterbi:
     window, n_paths, p_threshold, category_bonus, state_category, single_path_radius :
         As :class:`~sparsemocap.model.decode.WindowedViterbi` (every state is scored, so
         ``single_path_radius`` gates on the observation's nearest template of all).
+    prune : bool, default=True
+        Relax only the out-edges of states that can beat the jump floor (module
+        notes); False relaxes every edge each step, the same scores and paths
+        (kept for the benchmark and the tests that compare the two). A plain
+        attribute, read at every step.
 
     Attributes
     ----------
@@ -145,7 +150,7 @@ class JumpViterbi:
     """
 
     def __init__(self, hmm: ClipHMM, epsilon: float, window: int = 3, n_paths: int = 3, p_threshold: float = 0.2,
-                 category_bonus: float = 0.0, state_category=None, single_path_radius=None):
+                 category_bonus: float = 0.0, state_category=None, single_path_radius=None, prune: bool = True):
         if not 0 < epsilon < 1:
             raise ValueError(f"epsilon (transition_jump) must be in (0, 1), got {epsilon}")
         if window < 1 or n_paths < 1:
@@ -164,6 +169,7 @@ class JumpViterbi:
         self.category_bonus = category_bonus
         self.state_category = None if state_category is None else np.asarray(state_category)
         self._trans_in = hmm.log_trans_in_
+        self.prune = bool(prune)
         self._trans_out = hmm.log_trans_
         # each state's best out-edge (-inf for a state without one: it relaxes nothing either way)
         self._out_max = np.full(hmm.n_states_, -np.inf)
@@ -210,8 +216,8 @@ class JumpViterbi:
                     self.restarts_ += 1
                 z = ll.copy()
         else:
-            best, jump, relaxed = jump_scores(self._z, self._trans_in, self.epsilon, self._trans_out, self._out_max,
-                                              self._scratch)
+            out = self._trans_out if self.prune else None
+            best, jump, relaxed = jump_scores(self._z, self._trans_in, self.epsilon, out, self._out_max, self._scratch)
             self.scored_edges_ += relaxed
             z = best + ll
             if self._edge_predecessor(self._z, int(np.argmax(z)))[1] < jump:  # the best state was entered by a jump

@@ -121,7 +121,7 @@ def test_pruned_decoder_decodes_as_the_full_one(fitted, takes):
     params, _ = fitted
     m = ReconstructionModel(**params, transition_jump=0.5).fit(takes)
     a, b = m.viterbi(), m.viterbi()
-    b._trans_out = None  # jump_scores without log_trans: every edge relaxed
+    b.prune = False  # every edge relaxed
     s = takes[1].sensors
     obs = m.observe(np.stack([s[i : i + m.length] for i in range(0, len(s) - m.length + 1, m.hop_)]))
     for o in obs:
@@ -268,6 +268,6 @@ def test_a_state_without_out_edges_is_pruned_safely():
     trans = np.array([[0.5, 0.5, 0.0], [0.2, 0.0, 0.8], [0.0, 0.0, 0.0]])
     hmm = _StubHMM(trans, np.log(np.array([[0.2, 0.3, 0.5], [0.6, 0.3, 0.1], [0.1, 0.1, 0.8]])))
     pruned, full = JumpViterbi(hmm, 0.3, window=3, n_paths=2), JumpViterbi(hmm, 0.3, window=3, n_paths=2)
-    full._trans_out = None
+    full.prune = False
     for t in range(3):
         np.testing.assert_array_equal(pruned.push(t).path_states, full.push(t).path_states)
