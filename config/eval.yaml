@@ -8,7 +8,7 @@ seeds:
   validation: 3     # ... of the training trials re-synthesised for parameter selection
 rate: 60.0          # model frame rate, Hz (the thesis's 60 Hz)
 data_root: null     # null: the motion package's setting ($SPARSEMOCAP_DATA, config/data.yaml, ../shared/data)
-sites: null         # null: the four default sites (wrists, ankles) of config/sensors.yaml
+sites: null         # null: the four default sites (wrists, ankles) of config/sensors.yaml; or a list of their names or of {name, bone, mounting, offset} mappings
 
 # The free throw exists once: test on a re-performance of it.
 reperformance:

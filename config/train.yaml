@@ -2,13 +2,13 @@
 # Every key is checked (an unknown key is an error naming it); defaults in sparsemocap/eval/config.py.
 
 name: walking
-trials: ["02_01"]          # trial ids or .amc/.bvh paths; the first trial's skeleton is the model's
+trials: ["02_01"]          # trial ids or .amc/.bvh paths (relative to this file); the first trial's skeleton is the model's
 dataset: null              # or a TrainingDataset .npz (sparsemocap dataset synth / collected) instead of trials
 categories: {"02_01": walking}   # default: the thesis category of the trial, else "unknown"
 seed: 1                    # noise seed of the virtual Wii Remotes (test with another one)
 rate: 60.0                 # model frame rate, Hz
 data_root: null            # null: $SPARSEMOCAP_DATA, config/data.yaml, ../shared/data
-sites: null                # null: the four default sites (config/sensors.yaml)
+sites: null                # null: the four default sites (config/sensors.yaml); or a list of their names, e.g. [left_wrist, right_ankle], or of {name, bone, mounting, offset} mappings
 frames: null               # only the first N mocap frames of each trial (quick runs)
 methods: [ours, knn, pca, lda, polynomial]
 

@@ -2,9 +2,13 @@
 #   sparsemocap launch playback.yaml bag:=run.mcap models:=DIR [lockstep:=true] [rate:=1.0]
 # The recording holds <site>/imu (calibrator output; record with record.yaml). To stand in for the
 # driver instead, record the raw topics and add the calibrators (sensors.yaml's) here.
-# The player waits (up to 60 s) until the decoding nodes subscribe, then plays.
+# The player plays the four <site>/imu topics only (topics:=...; a bag of `bag record -a` also holds the
+# decoder's own outputs, which must not be played next to the live decoder), once the decoding nodes have
+# subscribed (it waits up to 60 s).
 launch:
 - arg: {name: bag, description: "MCAP recording with the <site>/imu topics"}
+- arg: {name: topics, default: "/left_wrist/imu,/right_wrist/imu,/left_ankle/imu,/right_ankle/imu",
+         description: "recorded topics played (comma-separated; '' = every topic, e.g. a bag of raw topics for calibrators you add)"}
 - arg: {name: rate, default: "1.0", description: "playback speed factor"}
 - arg: {name: lockstep, default: "false", description: "each message processed by the graph before the next"}
 - arg: {name: models, default: "$(env SPARSEMOCAP_MODELS models)", description: "folder of the model artifacts"}
@@ -21,11 +25,11 @@ launch:
     launch:
     - executable:
         name: player
-        cmd: ["sparsemocap", "bag", "play", "$(var bag)", "--rate", "$(var rate)", "--wait-for-subscribers", "60"]
+        cmd: ["sparsemocap", "bag", "play", "$(var bag)", "--topics", "$(var topics)", "--rate", "$(var rate)", "--wait-for-subscribers", "60"]
         unless: $(var lockstep)
     - executable:
         name: player
-        cmd: ["sparsemocap", "bag", "play", "$(var bag)", "--lockstep", "--wait-for-subscribers", "60"]
+        cmd: ["sparsemocap", "bag", "play", "$(var bag)", "--topics", "$(var topics)", "--lockstep", "--wait-for-subscribers", "60"]
         if: $(var lockstep)
 - node:
     {pkg: sparsemocap, exec: visualiser, name: visualiser, if: $(var viz),

@@ -12,3 +12,4 @@ launch:
 - executable:
     name: recorder
     cmd: ["sparsemocap", "bag", "record", "-a", "-o", "$(var out)"]
+    required: true  # a recorder that cannot write (or dies) stops the session: sensors running unrecorded are lost

@@ -67,7 +67,7 @@ class Collector(Node):
         from sparsemocap.sensors.dataset import THESIS_CATEGORIES
 
         self.category = category or THESIS_CATEGORIES.get(str(self.trial), "unknown")
-        self.exemplar = sim.load_trial(self.trial).resample(60.0)
+        self.exemplar = sim.load_trial_parameter(self, self.trial).resample(60.0)
         self.rot, self.root, self.pos, _ = sim.truth_frames(self.exemplar, 60.0)
         self.session = CollectionSession(self.exemplar.n_frames, 60.0, sites=self.sites, boundaries=boundaries,
                                          warp=warp)

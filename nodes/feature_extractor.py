@@ -19,6 +19,12 @@ cutoff_hz : float, default 10.0
     Low-pass cut-off, Hz (the training data's; ``sparsemocap.sensors.dataset.DEFAULT_CUTOFF_HZ``).
 late_s : float, default 0.25
     Sensor-time lag after which a site is declared missing, s.
+max_jump_s : float, default 5.0
+    A sample stamped this far after every site's newest is refused (a bad clock); if a site's stamps stay
+    off the timeline (ahead, or going back) for 30 samples the clock really moved and alignment restarts.
+
+Samples with non-finite values or impossible stamps are refused and counted (one warning per site and
+reason, then every 1000th); they never reach the windows.
 
 Topics: subscribes ``<site>/imu``; publishes ``observation`` (sparsemocap_msgs/Observation),
 ``window`` (sparsemocap_msgs/SensorWindow, for the baseline decoders) and ``~/status``
@@ -56,7 +62,9 @@ def load_node_model(node: Node, method: str = "ours", name: str = "model"):
     try:
         model = load_model(path)
     except ArtifactError as exc:
-        raise ParameterError(f"node '{fqn}': parameter '{name}': {exc}") from None
+        hint = ("; in a launch file, pass models:=DIR (or model:=FILE) or set $SPARSEMOCAP_MODELS"
+                if "no such" in str(exc) else "")
+        raise ParameterError(f"node '{fqn}': parameter '{name}': {exc}{hint}") from None
     if isinstance(model, dict):
         if method not in model:
             raise ParameterError(f"node '{fqn}': parameter '{name}': {path} holds the methods {sorted(model)}, "
@@ -73,13 +81,17 @@ class FeatureExtractor(Node):
         imu_topic = self.declare_parameter("imu_topic", "imu", "IMU topic name under each site")
         cutoff = self.declare_parameter("cutoff_hz", float(DEFAULT_CUTOFF_HZ), "low-pass cut-off, Hz")
         late = self.declare_parameter("late_s", 0.25, "sensor-time lag that makes a site missing, s")
+        jump = self.declare_parameter("max_jump_s", 5.0, "stamp jump ahead of every site that is refused, s")
         m = self.model
         W = m.pca_.window_shape_[1]
         if len(self.sites) != W:
             raise ParameterError(f"node '{self.get_fully_qualified_name()}': parameter 'sites' has "
                                  f"{len(self.sites)} site(s), the model was trained on {W}")
         self.rate = float(m.clips_.fps)
-        self.aligner = SiteAligner(self.sites, self.rate, late)
+        try:
+            self.aligner = SiteAligner(self.sites, self.rate, late, jump)
+        except ValueError as exc:
+            raise ParameterError(f"node '{self.get_fully_qualified_name()}': {exc}") from None
         self.windows = WindowStream(m.length, m.hop_, self.rate, cutoff, history=m.category_frames)
         self.observer = Observer(m)
         self.obs_pub = self.create_publisher(Observation, "observation", 100)
@@ -94,10 +106,17 @@ class FeatureExtractor(Node):
     def on_imu(self, site: str, msg) -> None:
         accel, gyro = imu_arrays(msg)
         stamp = stamp_of(msg)
+        resyncs, started = self.aligner.resyncs, self.aligner.origin_ns is not None
         frames = self.aligner.push(site, stamp, accel, gyro)
+        if self.aligner.last_rejection is not None:
+            self._report_rejected(*self.aligner.last_rejection)
+            return
+        if self.aligner.resyncs != resyncs:
+            self.get_logger().warning("site '%s': its stamps moved for good (%d samples off the timeline): "
+                                      "alignment restarted on the new timeline", site, self.aligner.resync_after)
         if self.aligner.origin_ns is None:
             self._report_silent(stamp)
-        if self.aligner.missing != self._missing:
+        elif not started or self.aligner.missing != self._missing:  # every site has spoken, or the set changed
             self._report(set(self.aligner.missing))
         if frames is None:
             return
@@ -111,6 +130,11 @@ class FeatureExtractor(Node):
             self.win_pub.publish(SensorWindow(header=header(w.stamp_ns), index=w.index, frames=len(w.data),
                                               rate=self.rate, sites=list(self.sites), data=w.data.ravel(),
                                               missing=list(w.missing)))
+
+    def _report_rejected(self, site: str, reason: str) -> None:
+        n = self.aligner.rejected[site][reason]
+        if n == 1 or n % 1000 == 0:
+            self.get_logger().warning("site '%s': refused %d sample(s) so far: %s", site, n, reason)
 
     def _report_silent(self, stamp: int) -> None:
         """Before the first frame: say (once) which sites have not spoken after ``late_s`` of sensor time."""

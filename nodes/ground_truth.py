@@ -16,6 +16,9 @@ offset_s : float, default 0.0
     Without ``sim/start``: the trial's time 0 is this long after the first sample
     (e.g. the virtual remotes' ``rest_s`` of lying still first).
 
+A pacing stamp more than 5 s after the previous one is refused (one bad clock must not make the node
+fill years of frames), unless 30 come in a row: the clock moved, and the output goes on from there.
+
 Topics: subscribes ``sim/start`` (std_msgs/Header, latched) and ``follow`` (sensor_msgs/Imu);
 publishes ``truth/pose`` (sparsemocap_msgs/SkeletonPose, method "truth").
 """
@@ -30,6 +33,7 @@ from sparsemocap.nodes.sim_imu import SENSOR_QOS
 from sparsemocap.pipeline import sim
 from sparsemocap.pipeline.messages import Header, Imu, SkeletonPose, pose_messages, stamp_of
 from sparsemocap.pipeline.realtime import settle_gc
+from sparsemocap.pipeline.stream import StampGuard
 
 __all__ = ["GroundTruth"]
 
@@ -44,7 +48,7 @@ class GroundTruth(Node):
         follow = self.declare_parameter("follow", "left_wrist/imu", "sensor topic pacing the output")
         self.loop = self.declare_parameter("loop", False, "the source repeats the trial")
         self.offset_ns = int(self.declare_parameter("offset_s", 0.0, "trial start after the first sample, s") * 1e9)
-        motion = sim.hold_after(sim.load_trial(self.trial), hold if hold >= 0 else None,
+        motion = sim.hold_after(sim.load_trial_parameter(self, self.trial), hold if hold >= 0 else None,
                                 duration if duration > 0 else None)
         if duration > 0 and hold < 0:
             motion = sim.hold_after(motion, motion.n_frames / motion.fps, duration)
@@ -53,8 +57,10 @@ class GroundTruth(Node):
         self.skeleton = motion.name or str(self.trial)
         self.start_ns: int | None = None
         self.k = 0
+        self.guard, self.last_ns = StampGuard(), None
         self.pub = self.create_publisher(SkeletonPose, "truth/pose", 1000)
         self.create_subscription(Header, "sim/start", self.on_start, qos_profile_latched)
+        self.follow = follow
         self.create_subscription(Imu, follow, self.on_sample, SENSOR_QOS)
         settle_gc()  # the trial's frames are never traced by a collection again
 
@@ -64,6 +70,15 @@ class GroundTruth(Node):
 
     def on_sample(self, msg) -> None:
         now = stamp_of(msg)
+        verdict = self.guard.check(now, self.last_ns)
+        if verdict == "jump ahead":
+            if self.guard.off == 1:
+                self.get_logger().warning("'%s' stamp %d ns jumps ahead of the previous one: ignored",
+                                          self.follow, now)
+            return
+        if verdict == "resync" and self.start_ns is not None:  # the clock moved: go on from its new time
+            self.start_ns += now - self.last_ns
+        self.last_ns = now
         if self.start_ns is None:
             self.start_ns = now + self.offset_ns
         if now < self.start_ns:

@@ -87,7 +87,7 @@ class SimImu(Node):
         if unknown:
             raise ParameterError(f"node '{self.get_fully_qualified_name()}': parameter 'sites' names unknown "
                                  f"site(s) {unknown}; expected some of {list(by_name)}")
-        motion = sim.hold_after(sim.load_trial(self.trial), hold if hold >= 0 else None,
+        motion = sim.hold_after(sim.load_trial_parameter(self, self.trial), hold if hold >= 0 else None,
                                 duration if duration > 0 else None)
         if duration > 0 and hold < 0:
             motion = sim.hold_after(motion, motion.n_frames / motion.fps, duration)

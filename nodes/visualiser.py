@@ -189,17 +189,16 @@ class Visualiser(Node):
                                "in a window" if self.window else "off-screen", self.fps,
                                f", writing {video}" if video else "")
 
-    @staticmethod
-    def _skeleton(trial: str, model: str):
+    def _skeleton(self, trial: str, model: str):
         if model:
             from sparsemocap.model import load_model
 
             m = load_model(model)
             m = m.get("ours", next(iter(m.values()))) if isinstance(m, dict) else m
             return np.asarray(m.clips_.parents), None, float(np.percentile(m.clips_.positions[..., 1].min(-1), 5))
-        from sparsemocap.pipeline.sim import load_trial
+        from sparsemocap.pipeline.sim import load_trial_parameter
 
-        motion = load_trial(trial)
+        motion = load_trial_parameter(self, trial)
         floor = float(np.percentile(motion.fk()[0][..., 1].min(-1), 5))  # as render_sequence: robust lowest joint
         return np.asarray(motion.skeleton.parents), list(motion.skeleton.joint_names), floor
 

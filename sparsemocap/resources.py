@@ -52,10 +52,8 @@ def prepare_output(path, directory: bool = False) -> Path:
     ------
     OutputError
         Naming ``path`` and the reason (a file where a folder is needed, a folder
-        that cannot be made, no write permission).
+        that cannot be made, a folder where a file cannot be created).
     """
-    import os
-
     p = Path(path)
     folder = p if directory else p.parent
     if not directory and p.is_dir():
@@ -67,6 +65,22 @@ def prepare_output(path, directory: bool = False) -> Path:
         raise OutputError(f"{p}: {blocker} is a file, not a folder") from None
     except OSError as e:
         raise OutputError(f"{p}: cannot make the folder {folder}: {e.strerror or e}") from None
-    if not os.access(folder, os.W_OK):
-        raise OutputError(f"{p}: the folder {folder} is not writable")
+    _probe(p, folder)
     return p
+
+
+def _probe(p: Path, folder: Path) -> None:
+    """Create and remove a file in ``folder``: a real write, since ``os.access`` says yes to root everywhere
+    (``/proc``, a read-only mount) where the write itself would fail after the work."""
+    import os
+    import tempfile
+
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".sparsemocap-probe-", dir=folder)
+    except OSError as e:
+        raise OutputError(f"{p}: the folder {folder} is not writable ({e.strerror or e})") from None
+    os.close(fd)
+    try:
+        os.unlink(probe)
+    except OSError:  # written but not removable (a sticky folder of another user): writing works, which is the question
+        pass

@@ -48,9 +48,15 @@ def load_yaml(path) -> tuple[dict, dict, str]:
     """``(data, lines, where)``: the mapping in ``path``, the line of every key path, the file name."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such config file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a folder, not a config file") from None
+    except UnicodeDecodeError as e:  # a binary file (a model, an image) given by mistake
+        raise ConfigError(f"{path}: not a text (UTF-8) config file: byte {e.start} cannot be decoded") from None
+    except OSError as e:
+        raise ConfigError(f"{path}: cannot read the config file: {e.strerror or e}") from None
     try:
         node = yaml.compose(text)
         data = yaml.safe_load(text)
@@ -215,17 +221,19 @@ def _validate_eval(cfg, where, lines):
         raise _err(where, lines, ("reperformance", "tempo"), f"expected [low <= 1, high >= 1] with low > 0, got {[lo, hi]}")
     if not cfg["methods"]["ours"]["variants"]:
         cfg["methods"]["ours"]["variants"] = {"thesis": {}}
+    _check_frames(cfg, where, lines)
+    # params (and a motion's params) are one value per key; a list value inside a variant or a baseline grid
+    # is a list of candidates (sparsemocap.eval.protocol.candidates)
     _check_model_params(cfg["methods"]["ours"]["params"], where, lines, ("methods", "ours", "params"))
     for name, v in cfg["methods"]["ours"]["variants"].items():
-        _check_model_params(v, where, lines, ("methods", "ours", "variants", name))
+        _check_model_params(v, where, lines, ("methods", "ours", "variants", name), candidates=True)
     for i, m in enumerate(cfg["motions"]):
         _check_model_params(m["params"], where, lines, ("motions", i, "params"))
     _check_model_params(cfg["mixed"]["params"], where, lines, ("mixed", "params"))
     for name, v in cfg["mixed"]["variants"].items():
-        _check_model_params(v, where, lines, ("mixed", "variants", name))
+        _check_model_params(v, where, lines, ("mixed", "variants", name), candidates=True)
     from .methods import BASELINES
     for name in ("knn", "pca", "lda", "polynomial"):
-        known = BASELINES[name]._get_param_names()
         spec = cfg["methods"][name]
         spec = {} if spec is None else spec
         grids = spec if isinstance(spec, list) else [spec]
@@ -234,9 +242,7 @@ def _validate_eval(cfg, where, lines):
             if not isinstance(g, dict):
                 raise _err(where, lines, at, f"expected a mapping of {name} parameters (or a list of them), "
                                              f"got {type(g).__name__} {g!r:.60}")
-            for k in g:
-                if k not in known:
-                    raise _err(where, lines, at + (k,), f"unknown {name} parameter '{k}' (expected one of {', '.join(known)})")
+            _check_params(BASELINES[name], name, g, where, lines, at, candidates=True)
         cfg["methods"][name] = spec
     return cfg
 
@@ -267,12 +273,52 @@ def _validate_selection(sel, where, lines):
             sel["single_trial"] = "blocks+reperformance"
 
 
-def _check_model_params(params, where, lines, path):
-    from sparsemocap.model import ReconstructionModel
-    known = ReconstructionModel._get_param_names()
-    for k in params:
+def _check_params(cls, what, params, where, lines, path, candidates=False):
+    """Refuse a parameter ``cls`` does not take, or a value its ``_parameter_constraints`` refuse, naming the key.
+
+    The values are checked as the config loads, by the estimator's own check
+    (the one ``fit`` runs first: "The 'n_clusters' parameter of
+    ReconstructionModel must be an int in the range [2, inf). Got 'ten'
+    instead."), so that a typo is refused at once instead of failing every
+    candidate minutes into a run. With ``candidates`` a list value is a list of
+    candidates, each checked and named by its index (``threshold[1]``).
+    Constraints between parameters (hop < length) need the data and stay in ``fit``.
+    """
+    from sklearn.utils._param_validation import InvalidParameterError
+
+    known = cls._get_param_names()
+    for k, v in params.items():
         if k not in known:
-            raise _err(where, lines, path + (k,), f"unknown model parameter '{k}' (expected one of {', '.join(known)})")
+            raise _err(where, lines, path + (k,), f"unknown {what} parameter '{k}' (expected one of {', '.join(known)})")
+        many = candidates and isinstance(v, list)
+        if many and not v:
+            raise _err(where, lines, path + (k,), "an empty list of candidates (give at least one value)")
+        for j, x in enumerate(v if many else [v]):
+            try:
+                cls(**{k: x})._validate_params()  # one parameter set, the others at their (valid) defaults
+            except InvalidParameterError as e:
+                raise _err(where, lines, path + ((k, j) if many else (k,)), str(e)) from None
+
+
+def _check_model_params(params, where, lines, path, candidates=False):
+    from sparsemocap.model import ReconstructionModel
+    _check_params(ReconstructionModel, "model", params, where, lines, path, candidates)
+
+
+def _check_frames(cfg, where, lines):
+    """``frames``: null (every frame) or a count >= 1 (0 used to mean every frame, silently)."""
+    n = cfg["frames"]
+    if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 1):
+        raise _err(where, lines, ("frames",), f"must be null (every frame) or a number of mocap frames >= 1, got {n!r}")
+
+
+def _check_categories(cfg, where, lines):
+    """Every key of a training config's ``categories`` names one of its ``trials`` (else it would be ignored)."""
+    for k in cfg["categories"]:
+        if k not in cfg["trials"]:
+            known = (f"trials are {', '.join(cfg['trials'])}" if cfg["trials"] else
+                     "no 'trials' are given: a dataset's takes carry their own categories")
+            raise _err(where, lines, ("categories", k), f"names no trial of 'trials' ({known})")
 
 
 def load_eval_config(path=None, overrides: dict | None = None) -> dict:
@@ -284,6 +330,14 @@ def load_eval_config(path=None, overrides: dict | None = None) -> dict:
     cfg = check_keys(data, EVAL_DEFAULTS, where, lines)
     cfg["_source"] = where
     return _validate_eval(cfg, where, lines)
+
+
+def _beside(config_path, trial: str) -> str:
+    """``trial`` as the config means it: a relative file path (a '/' or an .amc/.bvh ending) from the config's folder."""
+    p = Path(trial)
+    if p.is_absolute() or not ("/" in trial or p.suffix.lower() in (".amc", ".bvh")):
+        return trial
+    return str(Path(config_path).parent / p)
 
 
 def load_train_config(path) -> dict:
@@ -298,15 +352,22 @@ def load_train_config(path) -> dict:
         p = Path(cfg["dataset"])
         cfg["dataset"] = str(p if p.is_absolute() else Path(where).parent / p)
     cfg["trials"] = [str(t) for t in cfg["trials"]]
+    _check_categories(cfg, where, lines)
+    # a trial given as a file path is relative to the config file, as 'dataset' is (ids are looked up as ever)
+    resolved = {t: _beside(where, t) for t in cfg["trials"]}
+    cfg["trials"] = [resolved[t] for t in cfg["trials"]]
+    cfg["categories"] = {resolved.get(k, k): v for k, v in (cfg["categories"] or {}).items()}
+    _check_frames(cfg, where, lines)
     from .methods import BASELINES, METHOD_NAMES
+    if not cfg["methods"]:
+        raise _err(where, lines, ("methods",), f"list at least one method (of {', '.join(METHOD_NAMES)})")
     for i, m in enumerate(cfg["methods"]):
         if m not in METHOD_NAMES:
             raise _err(where, lines, ("methods", i), f"unknown method {m!r} (expected one of {', '.join(METHOD_NAMES)})")
+        if m in cfg["methods"][:i]:
+            raise _err(where, lines, ("methods", i), f"method {m!r} is listed twice")
     _check_model_params(cfg["model"], where, lines, ("model",))
     for name, params in cfg["baselines"].items():
-        known = BASELINES[name]._get_param_names()
-        for k in params:
-            if k not in known:
-                raise _err(where, lines, ("baselines", name, k), f"unknown {name} parameter '{k}' (expected one of {', '.join(known)})")
+        _check_params(BASELINES[name], name, params, where, lines, ("baselines", name))
     cfg["_source"] = where
     return cfg

@@ -65,7 +65,14 @@ def make_method(name: str, params: dict, n_clips: int | None = None):
 
 
 def n_clips_of(takes, length: int = 10, hop: int | None = None) -> int:
+    """How many clips of ``length`` frames every ``hop`` frames (default ``length // 2``) the takes hold.
+
+    The configs' values are checked when they load (:mod:`sparsemocap.eval.config`);
+    a bad pair from code is refused with the estimators' range, not a ZeroDivisionError.
+    """
     hop = length // 2 if hop is None else hop
+    if not (isinstance(length, int) and length >= 2 and isinstance(hop, int) and hop >= 1):
+        raise ValueError(f"clips need an int length >= 2 and an int hop >= 1, got length={length!r}, hop={hop!r}")
     return int(sum(max(0, (t.n_frames - length) // hop + 1) for t in takes))
 
 

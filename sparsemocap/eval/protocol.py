@@ -47,23 +47,29 @@ from .takes import EvalTake, load_trial, make_take, slice_take
 
 __all__ = ["score", "MotionResult", "Row", "evaluate", "evaluate_motion", "validate_motion", "fit_and_test", "choose",
            "pooled_choice", "gated_choice", "Validation", "Progress", "COLUMNS", "SINGLE_TRIAL_FOLDS", "SCHEMES",
-           "POOL_REFERENCES", "candidates", "category_scored", "CATEGORY_MIN_BLOCK_S"]
+           "POOL_REFERENCES", "candidates", "category_scored", "CATEGORY_MIN_BLOCK_S", "locate_trials",
+           "check_frames"]
 
 COLUMNS = ["motion", "method", "rms_cm", "rms_heading_free_cm", "mpjpe_cm", "jitter_ratio", "time_s", "frames"]
 _SHARED = ("length", "hop", "transition_frames")
 
 
 class Progress:
-    """Progress lines on stderr with the elapsed time (silent when ``quiet``)."""
+    """Progress lines on stderr with the elapsed time (silent when ``quiet``).
 
-    def __init__(self, quiet: bool = False, stream=None):
-        self.t0 = time.perf_counter()
+    ``t0`` is a :func:`time.monotonic` reading to count from (default: now); the
+    clock is system-wide, so worker processes given the parent's ``t0`` print
+    times on the parent's scale.
+    """
+
+    def __init__(self, quiet: bool = False, stream=None, t0: float | None = None):
+        self.t0 = time.monotonic() if t0 is None else t0
         self.quiet = quiet
         self.stream = stream or sys.stderr
 
     def __call__(self, msg: str) -> None:
         if not self.quiet:
-            print(f"[{time.perf_counter() - self.t0:6.1f} s] {msg}", file=self.stream, flush=True)
+            print(f"[{time.monotonic() - self.t0:6.1f} s] {msg}", file=self.stream, flush=True)
 
 
 def score(pred: np.ndarray, truth: np.ndarray, pred_rest: np.ndarray | None = None,
@@ -107,6 +113,7 @@ class Row:
     frames: int
     note: str = ""
     per_frame: dict = field(default_factory=dict, repr=False)
+    failed: bool = False  # the method could not be fitted or decoded on this test (the numbers are nan)
 
     def as_dict(self) -> dict:
         return {c: getattr(self, c) for c in COLUMNS}
@@ -146,6 +153,88 @@ def _sites(cfg):
         return None
     from sparsemocap.sensors.sites import sites_from_config
     return sites_from_config(cfg["sites"])
+
+
+def _trials(cfg: dict) -> list[tuple[str, str]]:
+    """(config key, trial) of every trial the models of ``cfg`` read: each motion's training and test trials."""
+    out = []
+    for m in cfg["motions"]:
+        out += [(f"motions '{m['name']}'.train[{j}]", t) for j, t in enumerate(m["train"])]
+        out.append((f"motions '{m['name']}'.test", m["test"]))
+    return out
+
+
+def locate_trials(cfg: dict) -> dict:
+    """Every trial the models of a checked eval config read, found before any work: trial -> path.
+
+    A run needs all of them; finding them first turns a missing trial (or data
+    folder) into one error at once instead of a traceback minutes in.
+
+    Raises
+    ------
+    DataNotFoundError
+        Naming the config file and the key of the first trial not found (or
+        the data folder that is missing); ValueError for a malformed trial id.
+    """
+    from pathlib import Path
+
+    from sparsemocap.motion.data import DataNotFoundError, find_trial
+
+    paths = {}
+    for key, trial in _trials(cfg):
+        if trial in paths:
+            continue
+        p = Path(trial)
+        try:
+            paths[trial] = p if p.exists() else find_trial(trial, cfg["data_root"])  # as load_trial finds it
+        except (DataNotFoundError, ValueError) as e:
+            raise type(e)(f"{cfg.get('_source', 'config')}: {key}: {e}") from None
+    return paths
+
+
+def _mocap_fps(path) -> float:
+    """A motion file's frame rate without reading its frames (BVH: ``Frame Time``; AMC: as ``load_motion``)."""
+    from pathlib import Path
+
+    from sparsemocap.motion.io import DEFAULT_FPS, index_fps
+
+    path = Path(path)
+    if path.suffix.lower() != ".bvh":
+        return index_fps(path) or DEFAULT_FPS
+    with path.open(errors="replace") as f:
+        for line in f:
+            if line.strip().lower().startswith("frame time:"):
+                try:
+                    return 1.0 / float(line.split(":", 1)[1])
+                except (ValueError, ZeroDivisionError):
+                    break  # the reader reports a malformed header with its line
+    return DEFAULT_FPS
+
+
+def check_frames(cfg: dict, paths: dict, what: str = "frames") -> None:
+    """Refuse a ``frames`` limit that leaves a trial fewer model frames than one window.
+
+    Such a take holds no clip, so every candidate of every method would fail;
+    refused before any work instead. ``paths`` is :func:`locate_trials`'s
+    answer, ``what`` how the message names the setting (``"--frames"``).
+    """
+    n = cfg["frames"]
+    if n is None:
+        return
+    lengths = [p.get("length", 10) for m in cfg["motions"] for cl in candidates(cfg, m["params"]).values()
+               for _, _, p in cl]
+    if cfg["mixed"]["motions"]:
+        lengths += [p.get("length", 10) for cl in candidates(cfg, cfg["mixed"]["params"],
+                                                             cfg["mixed"]["variants"] or None).values() for _, _, p in cl]
+    length, rate = max(lengths, default=10), float(cfg["rate"])
+    for trial, path in paths.items():
+        fps = _mocap_fps(path)
+        # Motion.resample's frame count, lenient by 1e-4 frame: a BVH's Frame Time is rounded (120.00005 fps)
+        kept = int(np.floor((n - 1) * rate / fps + 1e-4)) + 1
+        if kept < length:
+            need = int(np.ceil((length - 1) * fps / rate - 1e-4)) + 1
+            raise ValueError(f"{what} {n}: trial {trial} ({fps:g} fps) keeps {kept} frame(s) at the model rate of "
+                             f"{rate:g} Hz, fewer than one window ({length} frames); at least {need} are needed")
 
 
 def _seed(base: int, i: int) -> int:
@@ -626,7 +715,8 @@ def choose(validations: list[Validation], scheme: str = "per-model", reference: 
 def _row(motion, method, s, seconds, frames, note=""):
     if s is None:
         nan = float("nan")
-        return Row(motion, method, nan, nan, nan, nan, seconds, frames, (note + " " if note else "") + "FAILED")
+        return Row(motion, method, nan, nan, nan, nan, seconds, frames, (note + " " if note else "") + "FAILED",
+                   failed=True)
     return Row(motion, method, s["rms_cm"], s["rms_heading_free_cm"], s["mpjpe_cm"], s["jitter_ratio"], seconds, frames,
                note, s["per_frame"])
 
@@ -679,8 +769,8 @@ def fit_and_test(name: str, train: list[EvalTake], tests: dict, cfg: dict, valid
     train_canon = [t.take.positions[:, _canon_idx(skeleton)] for t in train]
     pred_rest = canonical_rest(skeleton)
 
-    def run(mname, lab, params, test, cats=False):
-        """(score dict, seconds, categories) or (None, 0, None) when the method fails on this test."""
+    def run(label, mname, lab, params, test, cats=False):
+        """(score dict, seconds, categories) or (None, 0, None) when the method fails on test ``label``."""
         try:
             key = (mname, lab)
             if key not in fitted:
@@ -688,8 +778,8 @@ def fit_and_test(name: str, train: list[EvalTake], tests: dict, cfg: dict, valid
             r = reconstruct_canonical(fitted[key], test.sensors, skeleton, fps, cats)
             return score(r.canonical, test.canonical, pred_rest, canonical_rest(test.truth.skeleton), sh), r.seconds, r.categories
         except Exception as e:  # noqa: BLE001 - report the failure as a row, keep evaluating
-            progress(f"{name}: {mname}[{lab}] FAILED on the test take: {type(e).__name__}: {e}")
-            result.notes.append(f"{mname}[{lab}] failed: {type(e).__name__}: {e}")
+            progress(f"{name}: {mname}[{lab}] FAILED on the test take {label}: {type(e).__name__}: {e}")
+            result.notes.append(f"{label}: {mname}[{lab}] failed: {type(e).__name__}: {e}")
             return None, 0.0, None
 
     for label, (test, category) in tests.items():
@@ -698,7 +788,7 @@ def fit_and_test(name: str, train: list[EvalTake], tests: dict, cfg: dict, valid
         progress(f"{name}: testing on {label} ({test.info['trial']}, {F} frames)")
         ours_rows = {}
         for vlabel, _, params in cands["ours"]:
-            s, sec, cats = run("ours", vlabel, params, test, record_categories)
+            s, sec, cats = run(label, "ours", vlabel, params, test, record_categories)
             ours_rows[vlabel] = _row(label, f"ours:{vlabel}", s, sec, F, note)
             if cats is not None:
                 model = fitted[("ours", vlabel)]
@@ -710,12 +800,13 @@ def fit_and_test(name: str, train: list[EvalTake], tests: dict, cfg: dict, valid
         if (label, best) in result.category_accuracy:
             extra = f"; category {100 * result.category_accuracy[(label, best)]:.1f} %"
         result.rows.append(Row(label, "ours", r.rms_cm, r.rms_heading_free_cm, r.mpjpe_cm, r.jitter_ratio, r.time_s, F,
-                               (note + " " if note else "") + f"= ours:{best}{extra}", r.per_frame))
+                               (note + " " if note else "") + f"= ours:{best}{extra}" + (" FAILED" if r.failed else ""),
+                               r.per_frame, failed=r.failed))
         result.model = fitted.get(("ours", best))
         for mname in BASELINES:
             lab = chosen[mname]
             params = next(p for c, _, p in cands[mname] if c == lab)
-            s, sec, _ = run(mname, lab, params, test)
+            s, sec, _ = run(label, mname, lab, params, test)
             result.rows.append(_row(label, mname, s, sec, F, note))
         t0 = time.perf_counter()
         truth_rest = canonical_rest(test.truth.skeleton)
@@ -846,12 +937,12 @@ class _Done:
         return self._value
 
 
-def _in_worker(task, threads, quiet, *args):
-    """Run ``task(*args, progress)`` in a worker process: its own BLAS limit and progress lines."""
+def _in_worker(task, threads, quiet, t0, *args):
+    """Run ``task(*args, progress)`` in a worker process: its own BLAS limit, progress lines on the parent's clock."""
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(threads):
-        return task(*args, Progress(quiet))
+        return task(*args, Progress(quiet, t0=t0))
 
 
 def evaluate(cfg: dict, progress=None, threads: int | None = 1, jobs: int = 1) -> list[MotionResult]:
@@ -881,10 +972,11 @@ def evaluate(cfg: dict, progress=None, threads: int | None = 1, jobs: int = 1) -
 
         pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("fork"))
         quiet = getattr(progress, "quiet", False)
+        t0 = getattr(progress, "t0", None)
         progress(f"eval: {jobs} worker processes")
 
         def submit(task, *args):
-            return pool.submit(_in_worker, task, threads, quiet, *args)
+            return pool.submit(_in_worker, task, threads, quiet, t0, *args)
     try:
         # in workers the mixed model starts first: it is the longest task and needs nothing from the others
         mixed_result = submit(_evaluate_mixed, cfg) if mixed["motions"] and pool is not None else None

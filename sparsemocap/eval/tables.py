@@ -131,6 +131,11 @@ def write_markdown(results, path, command: str = "", config_source: str = "") ->
         lines += [f"Command: `{command}`", ""]
     if config_source:
         lines += [f"Config: `{config_source}`", ""]
+    failed = [r for res in results for r in res.rows if _failed(r)]
+    if any(":" not in r.method for r in failed):  # a chosen candidate: the table is incomplete, say so first
+        lines += ["**Incomplete:** the chosen candidate of "
+                  + "; ".join(f"{r.method} on {r.motion}" for r in failed if ":" not in r.method)
+                  + " failed on the test (rows marked **FAILED**, reasons under Failures).", ""]
     lines += ["Errors in cm on canonical joints, root-relative, the reconstruction placed on the test body "
               "(RMS: thesis eq. 25; heading-free: after removing the facing-direction difference; MPJPE: "
               "mean per-joint distance). Jitter: mean |third difference| relative to the ground truth. "
@@ -142,8 +147,9 @@ def write_markdown(results, path, command: str = "", config_source: str = "") ->
         for r in res.rows:
             all_rows.append(r)
             bold = r.method == "ours"
+            note = ("**FAILED** " + r.note.replace("FAILED", "").strip()).strip() if _failed(r) else r.note
             cells = [r.motion, f"**{r.method}**" if bold else r.method, _fmt(r.rms_cm), _fmt(r.rms_heading_free_cm),
-                     _fmt(r.mpjpe_cm), _fmt(r.jitter_ratio, 2), _fmt(r.time_s, 2), str(r.frames), r.note]
+                     _fmt(r.mpjpe_cm), _fmt(r.jitter_ratio, 2), _fmt(r.time_s, 2), str(r.frames), note]
             lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "## Ours against the best baseline and the oracle", "",
               "| motion | ours RMS | best baseline | its RMS | margin | 95 % interval | oracle RMS | gap to oracle | ours HF-RMS | best baseline HF | margin HF | 95 % interval HF | beats all (RMS, HF) | below mean-pose |",
@@ -180,6 +186,10 @@ def write_markdown(results, path, command: str = "", config_source: str = "") ->
         if scheme == "pooled" and "ours" in sel.get("pooled_scores", {}):
             sc = ", ".join(f"{k} {_fmt(v, 3)}" for k, v in sel["pooled_scores"]["ours"].items())
             lines.append(f"  - ours candidates, pooled score (mean over models of validation / reference): {sc}")
+    notes = [n for res in results for n in res.notes]
+    if failed or notes:
+        lines += ["", "## Failures", "", "Methods that could not be fitted or decoded on a test (their rows are nan; "
+                  "a candidate that was not chosen costs the table nothing):", ""] + [f"- {n}" for n in notes]
     table = category_table(results)
     if table:
         lines += ["", "## Mixed model: motion category of the best path", "",
@@ -188,6 +198,11 @@ def write_markdown(results, path, command: str = "", config_source: str = "") ->
                   "<- marks the candidate chosen on training data.", ""] + table
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def _failed(row) -> bool:
+    """Whether a row's method failed on its test (rows of older results have no flag: their note says so)."""
+    return bool(getattr(row, "failed", False)) or row.note.endswith("FAILED")
 
 
 def category_rows(results) -> list[dict]:

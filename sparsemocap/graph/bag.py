@@ -11,6 +11,13 @@ chunks are closed by size and by ``chunk_interval_s`` of log time, and the file 
 flushed after each one. :class:`BagReader` reads such a file linearly up to the
 last complete chunk, and :func:`recover` rewrites it as a complete file.
 
+Damage inside the data (a disk or copy error: a chunk failing its CRC or decompression,
+a malformed record) is not silent: reading checks every chunk's CRC and raises
+:class:`BagDamaged` at the first bad one, after the good messages before it;
+``summary(check=True)`` checks every chunk (decompression and CRC, no parsing); and
+:func:`recover_report` says what it had to leave out. A file that merely ends early
+(a killed recorder) is read up to its end without an error, as before.
+
 Times are integer nanoseconds: ``log_time_ns`` (when the recorder received the
 message) and ``publish_time_ns`` (the message's header stamp, its sensor time).
 
@@ -23,6 +30,7 @@ latched again) and other tools read it too.
 from __future__ import annotations
 
 import functools
+import io
 import os
 import struct
 import threading
@@ -30,16 +38,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO, Iterable, Iterator, NamedTuple
 
-from mcap.exceptions import McapError
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import EndOfFile, McapError, RecordLengthLimitExceeded
+from mcap.opcode import Opcode
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Footer, Message, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.stream_reader import CRCValidationError, StreamReader, breakup_chunk, get_chunk_data_stream
 from mcap.writer import CompressionType, Writer
 
 from sparsemocap.graph.qos import QoSProfile, qos_from_ros2, qos_to_ros2
 
-__all__ = ["BagRecord", "BagWriter", "BagReader", "BagSummary", "TopicSummary", "BagError", "recover",
-           "header_stamp_ns", "qos_metadata", "parse_qos_metadata"]
+__all__ = ["BagRecord", "BagWriter", "BagReader", "BagSummary", "TopicSummary", "BagError", "BagDamaged",
+           "RecoveryReport", "recover", "recover_report", "header_stamp_ns", "qos_metadata", "parse_qos_metadata"]
 
 QOS_KEY = "offered_qos_profiles"
 SCHEMA_ENCODING = "ros2msg"
@@ -49,6 +59,42 @@ _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none"
 
 class BagError(Exception):
     """A recording that cannot be opened or written as asked; names the file."""
+
+
+class BagDamaged(BagError):
+    """A recording damaged inside its data; names the file, the byte offset and what is wrong.
+
+    Raised by :meth:`BagReader.messages` after the messages before the damage were yielded.
+    """
+
+
+def _damage_reason(exc: BaseException) -> str:
+    """What a reading error means for the file, in words (the mcap library's errors are terse)."""
+    if isinstance(exc, CRCValidationError):
+        return f"a chunk fails its CRC check ({exc})"
+    if type(exc).__module__.split(".")[0] in ("zstandard", "lz4"):
+        return f"a chunk does not decompress ({type(exc).__name__}: {exc})"
+    if isinstance(exc, KeyError):
+        return f"a record names a channel or schema the file does not define (id {exc.args[0] if exc.args else '?'})"
+    if isinstance(exc, EndOfFile):
+        return "the file ends inside a record"
+    if isinstance(exc, RecordLengthLimitExceeded):
+        return "a record claims more bytes than the file has"
+    return f"a malformed record ({type(exc).__name__}: {exc})"
+
+
+def _runs_past_end(f: BinaryIO, offset: int, size: int) -> bool:
+    """True if the record at ``offset`` does not fit in the file: it ends early (a killed recorder).
+
+    A record's length is what the writer meant, so a record running past the end is the
+    one being written when the recorder died, not bad bytes (unless the bad bytes are in
+    its length field: the chunk CRCs of an indexed file tell those apart).
+    """
+    if size - offset < 9:
+        return True
+    f.seek(offset + 1)
+    (length,) = struct.unpack("<Q", f.read(8))
+    return offset + 9 + length > size
 
 
 def qos_metadata(profiles: Iterable[QoSProfile | dict]) -> str:
@@ -296,6 +342,8 @@ class BagSummary:
     chunk_count: int = 0
     compression: str = ""
     complete: bool = True  # False: no summary section (e.g. recorder killed); counts from a scan
+    damage: str = ""  # the first damage found ("" if none was looked for or found)
+    damaged_chunks: int = 0  # chunks failing their CRC or decompression (when checked)
 
     @property
     def duration_s(self) -> float:
@@ -316,7 +364,7 @@ class BagSummary:
         lines = [
             f"Files:        {self.path}",
             f"Size:         {self.file_size / 1024:.1f} KiB",
-            f"Complete:     {'yes' if self.complete else 'no (no summary section; read up to the last complete chunk — run `bag recover`)'}",
+            f"Complete:     {self._complete_text()}",
             f"Duration:     {self.duration_s:.3f} s",
             f"Start:        {when(self.start_ns)}",
             f"End:          {when(self.end_ns)}",
@@ -329,6 +377,15 @@ class BagSummary:
             t = self.topics[name]
             lines.append(f"  {name:<{width}}  {t.count:>8} msgs  {t.type}")
         return "\n".join(lines)
+
+    def _complete_text(self) -> str:
+        if self.damaged_chunks:
+            return (f"no (DAMAGED: {self.damaged_chunks} of {self.chunk_count} chunks unreadable, the first: {self.damage}; "
+                    f"`bag play` stops there, `bag recover` copies what comes before)")
+        if self.complete:
+            return "yes"
+        where = f"; {self.damage}" if self.damage else ""
+        return f"no (no summary section; read up to the last complete chunk{where} — run `bag recover`)"
 
 
 class BagReader:
@@ -364,6 +421,7 @@ class BagReader:
         except (McapError, OSError, ValueError, EOFError, IndexError, KeyError, AssertionError) as exc:  # no valid footer
             self._summary_error = exc
         self._scan_chunks = 0
+        self.scan_stop: tuple[int, str, bool] | None = None  # last scan: (offset, reason, truncated) if it stopped early
         self.schemas: dict[str, str] = {}  # type name -> schema text
         self.topic_types: dict[str, str] = {}  # topic -> type name
         self._qos_text: dict[str, str] = {}  # topic -> offered_qos_profiles YAML
@@ -397,6 +455,12 @@ class BagReader:
             Only these topics.
         start_ns, end_ns : int, optional
             Log-time window, ``start_ns <= t < end_ns``.
+
+        Raises
+        ------
+        BagDamaged
+            At the first damaged chunk or record, after every message before it (an
+            early end of a file without summary is not damage: reading just stops).
         """
         wanted = set(topics) if topics is not None else None
         if self._summary is None:
@@ -406,23 +470,85 @@ class BagReader:
                 if (start_ns is not None and rec.log_time_ns < start_ns) or (end_ns is not None and rec.log_time_ns >= end_ns):
                     continue
                 yield rec
+            if self.scan_stop is not None and not self.scan_stop[2]:
+                raise BagDamaged(f"{self.path}: damaged at byte {self.scan_stop[0]}: {self.scan_stop[1]}")
             return
+        yield from self._indexed_messages(wanted, start_ns, end_ns)
+
+    def _indexed_messages(self, wanted: set[str] | None, start_ns: int | None, end_ns: int | None) -> Iterator[BagRecord]:
+        """Messages through the summary's chunk index, every chunk CRC-checked."""
         with open(self.path, "rb") as f:
-            reader = make_reader(f)
-            for schema, channel, msg in reader.iter_messages(
-                    topics=sorted(wanted) if wanted is not None else None, starting_at=start_ns, ending_before=end_ns,
-                    log_time_order=True):
+            reader = make_reader(f, validate_crcs=True)  # else bad bytes come out as bad messages or a KeyError
+            it = reader.iter_messages(topics=sorted(wanted) if wanted is not None else None, starting_at=start_ns,
+                                      ending_before=end_ns, log_time_order=True)
+            while True:
+                try:
+                    schema, channel, msg = next(it)
+                except StopIteration:
+                    return
+                except Exception as exc:  # noqa: BLE001 - any reading error here is damage in the data
+                    raise BagDamaged(self._describe_damage(exc)) from None
                 yield BagRecord(channel.topic, schema.name if schema else "", msg.data, msg.log_time, msg.publish_time)
+
+    def _describe_damage(self, exc: BaseException) -> str:
+        """One line for a reading error of an indexed file: where the first bad chunk is, and why."""
+        bad = self.check_chunks()
+        if bad:
+            offset, reason = bad[0]
+            more = f" (and {len(bad) - 1} more chunk(s) after it)" if len(bad) > 1 else ""
+            return f"{self.path}: damaged chunk at byte {offset}: {reason}{more}"
+        return f"{self.path}: damaged data: {_damage_reason(exc)}"
+
+    def check_chunks(self) -> list[tuple[int, str]]:
+        """Every chunk listed in the summary that cannot be read: ``(byte offset, reason)``, in file order.
+
+        Decompresses each chunk and checks its CRC (a chunk without a CRC is parsed
+        instead); ``[]`` for a file without summary (its scan stops at the first damage).
+        """
+        if self._summary is None:
+            return []
+        bad = []
+        with open(self.path, "rb") as f:
+            for ci in sorted(self._summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+                reason = self._check_chunk(f, ci)
+                if reason:
+                    bad.append((ci.chunk_start_offset, reason))
+        return bad
+
+    def _check_chunk(self, f: BinaryIO, ci) -> str:
+        """Why the chunk that ``ci`` indexes is unreadable, or "" if it is fine."""
+        f.seek(ci.chunk_start_offset)
+        raw = f.read(ci.chunk_length)  # bounded by the index, so a bad length field cannot ask for gigabytes
+        if len(raw) < 9 or raw[0] != Opcode.CHUNK:
+            return "no chunk record where the index points"
+        try:
+            chunk = Chunk.read(ReadDataStream(io.BytesIO(raw[9:])))
+        except Exception as exc:  # noqa: BLE001 - a header that does not parse
+            return f"a malformed chunk header ({type(exc).__name__}: {exc})"
+        try:
+            if chunk.uncompressed_crc:
+                get_chunk_data_stream(chunk, validate_crc=True)  # the CRC covers every record in it
+            else:
+                for r in breakup_chunk(chunk):
+                    if isinstance(r, Message) and r.channel_id not in self._summary.channels:
+                        raise KeyError(r.channel_id)
+        except (CRCValidationError, KeyError) as exc:
+            return _damage_reason(exc)
+        except Exception as exc:  # noqa: BLE001 - the decompressors raise their own types (lz4: RuntimeError)
+            return f"a chunk does not decompress ({type(exc).__name__}: {exc})"
+        return ""
 
     def _scan(self) -> Iterator[BagRecord]:
         """Linear read of every complete chunk (and loose message), stopping at the first damage."""
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
         chunks = 0
+        self.scan_stop = None
         with open(self.path, "rb") as f:
             stream = StreamReader(f, emit_chunks=True, record_size_limit=max(self._size, 1))
             records = stream.records
             while True:
+                offset = f.tell()  # the stream reads exactly each record: this is where the next one starts
                 try:
                     record = next(records)
                     inner = breakup_chunk(record, validate_crc=True) if isinstance(record, Chunk) else [record]
@@ -431,7 +557,9 @@ class BagReader:
                         self._scan_chunks = max(self._scan_chunks, chunks)
                 except StopIteration:
                     return
-                except Exception:  # noqa: BLE001 - any damage ends the readable part
+                except Exception as exc:  # noqa: BLE001 - any damage ends the readable part
+                    early = _runs_past_end(f, offset, self._size)
+                    self.scan_stop = (offset, "the file ends inside a record" if early else _damage_reason(exc), early)
                     return
                 for r in inner:
                     if isinstance(r, Schema):
@@ -470,8 +598,16 @@ class BagReader:
         except KeyError:
             raise BagError(f"{self.path}: no schema for {type_name!r} (types: {', '.join(sorted(self.schemas)) or 'none'})") from None
 
-    def summary(self) -> BagSummary:
-        """Topics, types, counts, start/end and duration (scans a truncated file)."""
+    def summary(self, check: bool = False) -> BagSummary:
+        """Topics, types, counts, start/end and duration (scans a truncated file).
+
+        Parameters
+        ----------
+        check : bool, default=False
+            Also read every chunk of a complete file (decompression and CRC, see
+            :meth:`check_chunks`); damage makes the summary not ``complete``. Without it,
+            a complete file's figures come from its summary section alone.
+        """
         if self._summary is not None:
             st = self._summary.statistics
             topics = {}
@@ -479,10 +615,12 @@ class BagReader:
                 sc = self._summary.schemas.get(ch.schema_id)
                 topics[ch.topic] = TopicSummary(ch.topic, sc.name if sc else "", st.channel_message_counts.get(cid, 0))
             comp = sorted({ci.compression or "none" for ci in self._summary.chunk_indexes})
+            bad = self.check_chunks() if check else []
+            damage = f"byte {bad[0][0]}: {bad[0][1]}" if bad else ""
             return BagSummary(str(self.path), self._size, st.message_count,
                               st.message_start_time if st.message_count else None,
                               st.message_end_time if st.message_count else None,
-                              topics, st.chunk_count, ",".join(comp), True)
+                              topics, st.chunk_count, ",".join(comp), not bad, damage, len(bad))
         topics: dict[str, TopicSummary] = {}
         count, start, end = 0, None, None
         for rec in self._scan():
@@ -493,7 +631,46 @@ class BagReader:
             count += 1
             start = rec.log_time_ns if start is None else min(start, rec.log_time_ns)
             end = rec.log_time_ns if end is None else max(end, rec.log_time_ns)
-        return BagSummary(str(self.path), self._size, count, start, end, topics, self._scan_chunks, "", self._complete)
+        damage = f"stopped at byte {self.scan_stop[0]} of {self._size}: {self.scan_stop[1]}" if self.scan_stop else ""
+        return BagSummary(str(self.path), self._size, count, start, end, topics, self._scan_chunks, "", self._complete,
+                          damage, 0 if self.scan_stop is None or self.scan_stop[2] else 1)
+
+
+@dataclass
+class RecoveryReport:
+    """What :func:`recover_report` copied, and what it had to leave out."""
+
+    src: str
+    dst: str
+    messages: int  # copied
+    chunks: int  # complete chunks read
+    stopped_at: int | None = None  # byte offset of the first unreadable record; None: read to the end
+    reason: str = ""  # why it stopped there
+    truncated: bool = False  # the file just ends early (a killed recorder), no bad bytes seen
+    expected_messages: int | None = None  # the summary's counts, when the file has one
+    expected_chunks: int | None = None
+    file_size: int = 0
+
+    @property
+    def damaged(self) -> bool:
+        """Bad bytes stopped the copy (not just the early end of a killed recorder's file)."""
+        return self.stopped_at is not None and not self.truncated
+
+    def format(self) -> str:
+        """``recovered N messages (C chunks) from SRC into DST``."""
+        return f"recovered {self.messages} messages ({self.chunks} chunks) from {self.src} into {self.dst}"
+
+    def left_out(self) -> str:
+        """One line naming the file and what was not copied and why; "" if everything was."""
+        if self.stopped_at is None:
+            return ""
+        rest = f"{self.file_size - self.stopped_at} bytes from byte {self.stopped_at} on"
+        if self.expected_messages is not None:
+            rest += (f" ({self.expected_chunks - self.chunks} of {self.expected_chunks} chunks, "
+                     f"{self.expected_messages - self.messages} of {self.expected_messages} messages by its summary)")
+        if self.truncated:
+            return f"{self.src}: the file ends early (a partial last record): {rest} not copied"
+        return f"{self.src}: damaged at byte {self.stopped_at}: {self.reason}; skipped {rest}"
 
 
 def recover(src: str | Path, dst: str | Path, compression: str = "zstd") -> int:
@@ -509,8 +686,14 @@ def recover(src: str | Path, dst: str | Path, compression: str = "zstd") -> int:
     Returns
     -------
     int
-        Number of messages recovered (everything up to the last complete chunk).
+        Number of messages recovered (everything up to the last complete chunk, or the
+        first damaged one). :func:`recover_report` also says what was left out.
     """
+    return recover_report(src, dst, compression).messages
+
+
+def recover_report(src: str | Path, dst: str | Path, compression: str = "zstd") -> RecoveryReport:
+    """As :func:`recover`, returning a :class:`RecoveryReport` (where and why the copy stopped)."""
     src, dst = Path(src), Path(dst)
     if src.resolve() == dst.resolve():
         raise BagError(f"{dst}: recover needs a new output file, not the input")
@@ -527,4 +710,12 @@ def recover(src: str | Path, dst: str | Path, compression: str = "zstd") -> int:
     finally:
         if tmp.exists():
             tmp.unlink()
-    return n
+    report = RecoveryReport(str(src), str(dst), n, reader._scan_chunks, file_size=reader._size)
+    if reader.scan_stop is not None:
+        report.stopped_at, report.reason, report.truncated = reader.scan_stop
+    if reader._summary is not None and report.stopped_at is not None:
+        # an indexed file has its whole data section: stopping inside it is damage, not an early end
+        report.truncated = False
+        report.expected_messages = reader._summary.statistics.message_count
+        report.expected_chunks = reader._summary.statistics.chunk_count
+    return report

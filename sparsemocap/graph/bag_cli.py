@@ -10,6 +10,12 @@ recorded log-time spacing divided by ``--rate``; ``--lockstep`` instead waits af
 each message until every node in the graph has received and processed everything
 (the daemon's quiescence check), so a replay through the whole graph is
 reproducible exactly.
+
+A recording damaged inside its data (a chunk failing its CRC or decompression) is
+named with the byte offset of the damage, never a traceback: ``play`` stops there
+after what was good (exit 1, saying how many it played), ``info`` checks every chunk
+and reports it (exit 1), ``recover`` copies what comes before it and says what it
+skipped (exit 1).
 """
 
 from __future__ import annotations
@@ -71,24 +77,34 @@ def _cmd_info(args) -> int:
     from sparsemocap.graph.bag import BagError, BagReader
 
     try:
-        print(BagReader(args.file).summary().format())
+        summary = BagReader(args.file).summary(check=not args.summary_only)
     except BagError as exc:
         _err(str(exc))
+        return 1
+    print(summary.format(), flush=True)
+    if summary.damaged_chunks:
+        _err(f"{args.file}: damaged: {summary.damaged_chunks} of {summary.chunk_count} chunks unreadable, "
+             f"the first at {summary.damage}")
         return 1
     return 0
 
 
 def _cmd_recover(args) -> int:
-    from sparsemocap.graph.bag import BagError, recover
+    from sparsemocap.graph.bag import BagError, recover_report
 
     src = Path(args.file)
     dst = Path(args.output) if args.output else src.with_name(src.stem + ".recovered.mcap")
     try:
-        n = recover(src, dst)
+        report = recover_report(src, dst)
     except BagError as exc:
         _err(str(exc))
         return 1
-    print(f"recovered {n} messages from {src} into {dst}", flush=True)
+    print(report.format(), flush=True)
+    if report.damaged:  # data were lost to bad bytes: say so, and fail a script that relies on it
+        _err(report.left_out())
+        return 1
+    if report.left_out():
+        print(f"note: {report.left_out()}", file=sys.stderr, flush=True)
     return 0
 
 
@@ -171,7 +187,7 @@ class _Advertised:
 
 def _cmd_play(args) -> int:
     from sparsemocap.graph.args import NodeOptions
-    from sparsemocap.graph.bag import BagError, BagReader
+    from sparsemocap.graph.bag import BagDamaged, BagError, BagReader
     from sparsemocap.graph.node import GraphError, Node, TypeMismatchError
 
     if args.rate <= 0:
@@ -184,12 +200,14 @@ def _cmd_play(args) -> int:
         _err(str(exc))
         return 2 if isinstance(exc, ValueError) else 1
     if not reader.complete:
-        print(f"warning: {args.file} is incomplete; playing up to its last complete chunk", file=sys.stderr)
+        where = f" (byte {reader.scan_stop[0]}: {reader.scan_stop[1]})" if reader.scan_stop else ""
+        print(f"warning: {args.file} is incomplete; playing up to its last complete chunk{where}", file=sys.stderr)
     s = reader.summary()
     if s.start_ns is None:
         print("nothing to play", file=sys.stderr)
         return 0
-    wanted = set(args.topics) if args.topics else None
+    # "--topics a b" or "--topics a,b" (one launch-file argument); empty entries mean every recorded topic
+    wanted = {t for entry in args.topics or () for t in entry.replace(",", " ").split()} or None
     if wanted:
         unknown = sorted(wanted - set(s.topics))
         if unknown:
@@ -200,6 +218,7 @@ def _cmd_play(args) -> int:
     node = None
     played = 0
     stalls = 0
+    damaged = False
     try:
         node = Node(args.node_name or f"_bag_play_{os.getpid()}", options=NodeOptions(graph=args.graph))
         pubs = {}
@@ -246,6 +265,9 @@ def _cmd_play(args) -> int:
             node.wait_for_quiescence(2.0)  # let the last messages leave before closing
     except KeyboardInterrupt:
         pass
+    except BagDamaged as exc:  # everything before the damage was played
+        _err(f"{exc}; stopped there after playing {played} of {s.message_count} messages")
+        damaged = True
     except TypeMismatchError as exc:
         _err(str(exc))
         return 1
@@ -256,7 +278,7 @@ def _cmd_play(args) -> int:
         if node is not None:
             node.destroy_node()
     print(f"played {played} messages", file=sys.stderr, flush=True)
-    return 1 if stalls else 0
+    return 1 if stalls or damaged else 0
 
 
 # -- registration -----------------------------------------------------------------------------
@@ -292,7 +314,7 @@ def register(subparsers) -> None:
     pl.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1)")
     pl.add_argument("--loop", action="store_true", help="start again at the end")
     pl.add_argument("--start-offset", type=float, default=0.0, metavar="S", help="skip the first S seconds")
-    pl.add_argument("--topics", nargs="+", default=None, metavar="TOPIC", help="only these recorded topics")
+    pl.add_argument("--topics", nargs="+", default=None, metavar="TOPIC", help="only these recorded topics (separated by spaces or commas; '' = every topic)")
     pl.add_argument("--remap", action="append", default=[], metavar="FROM:=TO", help="publish topic FROM as TO")
     pl.add_argument("--lockstep", action="store_true",
                     help="after each message wait until every node has processed everything (reproducible)")
@@ -303,12 +325,18 @@ def register(subparsers) -> None:
     pl.add_argument("--qos-depth", type=int, default=10, help=argparse.SUPPRESS)
     pl.set_defaults(func=_cmd_play)
 
-    i = bs.add_parser("info", help="summarise a recording", description="Print topics, types, counts and times.")
+    i = bs.add_parser("info", help="summarise a recording",
+                      description="Print topics, types, counts and times, and check every chunk (decompression "
+                                  "and CRC): a damaged recording is reported, exit status 1.")
     i.add_argument("file")
+    i.add_argument("--summary-only", action="store_true",
+                   help="read the summary section alone (fast on a huge file; damaged chunks go unnoticed)")
     i.set_defaults(func=_cmd_info)
 
     rc = bs.add_parser("recover", help="rewrite a truncated recording as a complete file",
-                       description="Copy everything up to the last complete chunk into a new, complete file.")
+                       description="Copy everything up to the last complete chunk (or the first damaged one) into "
+                                   "a new, complete file, and say what was left out; exit status 1 if damage "
+                                   "made it skip data.")
     rc.add_argument("file")
     rc.add_argument("-o", "--output", default=None, help="output file (default FILE.recovered.mcap)")
     rc.set_defaults(func=_cmd_recover)

@@ -276,7 +276,7 @@ def _cmd_topic_info(args) -> int:
         for e in info[role]:
             q = e.get("qos") or {}
             print(f"  {e['node']}  ({q.get('reliability', '?').lower()}, {q.get('durability', '?').lower()}, "
-                  f"depth {q.get('depth', '?')})")
+                  f"depth {q.get('depth', '?')}){'  [all topics]' if e.get('all') else ''}")
     return 0
 
 

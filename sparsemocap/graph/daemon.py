@@ -506,7 +506,14 @@ class GraphDaemon:
                         t.update(type=reg["type"], hash=reg.get("hash"), schema=reg.get("schema"))
                     t[role].append({"node": rec.name, "qos": reg.get("qos")})
         if topic is not None:
-            return {"topic": topic, "info": topics.get(topic)}
+            info = topics.get(topic)
+            # a subscription of everything (bag record -a) hears this topic too: it counts as its subscriber,
+            # or a publisher waiting for one (sim_imu's wait_for) would wait for ever
+            every = [{"node": r.name, "qos": g.get("qos")} for r in self.nodes.values() for g in r.subs.values()
+                     if g.get("all")]
+            if every and info is not None:  # a topic nobody names stays unknown
+                info = {**info, "subscribers": info["subscribers"] + [{**e, "all": True} for e in every]}
+            return {"topic": topic, "info": info}
         return {"nodes": [r.describe() for r in self.nodes.values()], "topics": topics}
 
     # -- quiescence --------------------------------------------------------------------------

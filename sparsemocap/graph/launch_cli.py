@@ -33,7 +33,7 @@ def register(subparsers) -> None:
                    help="seconds to wait after SIGINT before SIGTERM at shutdown (default 5)")
     p.add_argument("--sigterm-timeout", type=float, default=5.0, metavar="S",
                    help="seconds to wait after SIGTERM before SIGKILL at shutdown (default 5)")
-    p.add_argument("--no-daemon", action="store_true", help="do not start the graph daemon")
+    p.add_argument("--no-daemon", action="store_true", help="do not start the graph daemon (nor watch it and replace it when it dies)")
     p.set_defaults(func=_main)
 
 

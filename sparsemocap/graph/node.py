@@ -95,6 +95,24 @@ class TypeMismatchError(GraphError, TypeError):
     """A publisher or subscription's message type differs from the topic's."""
 
 
+_last_arrival_ns = 0
+
+
+def _arrival_ns() -> int:
+    """The wall-clock receive time, ns, made strictly increasing in this process.
+
+    Queued messages carry it; :meth:`Node._process_queues` delivers across
+    subscriptions in its order, which must be the arrival order even when the
+    clock's resolution is coarser than one message.
+    """
+    global _last_arrival_ns
+    now = time.time_ns()
+    if now <= _last_arrival_ns:
+        now = _last_arrival_ns + 1
+    _last_arrival_ns = now
+    return now
+
+
 def _with_topic(exc: Exception, topic: str) -> Exception:
     """The same kind of exception, its message prefixed with the topic."""
     try:
@@ -136,7 +154,7 @@ class IntraProcess:
     def offer(self, topic: bytes, pub_id: int, seq: int, msg) -> None:
         """Queue ``msg`` for every subscription of ``topic`` of its exact class (others get the bytes)."""
         cls = type(msg)
-        now = time.time_ns()
+        now = _arrival_ns()
         for s in self.subs.get(topic, ()):
             if s.msg_class is not cls or s.node._closed:
                 continue
@@ -955,7 +973,7 @@ class Node:
         recv = self._sub.recv
         targets_of = self._targets
         unpack = HEADER.unpack_from
-        time_ns = time.time_ns
+        arrival_ns = _arrival_ns
         for _ in range(batch):
             try:
                 frame = recv(_NOBLOCK)
@@ -982,7 +1000,7 @@ class Node:
                 if len(frame) == i + 1 + _HDR + 8:
                     self._barriers_seen[pub_id] = int.from_bytes(frame[i + 1 + _HDR:], "little")
                 continue
-            item = (topic, pub_id, frame, i + 1 + _HDR, time_ns())
+            item = (topic, pub_id, frame, i + 1 + _HDR, arrival_ns())
             for s in targets:  # Subscription._offer, inlined
                 last = s._last
                 if seq <= last.get(pub_id, -1):
@@ -1021,10 +1039,33 @@ class Node:
             s._bad(topic, 0, why)
 
     def _process_queues(self) -> int:
+        """Deliver what is queued now, in arrival order across subscriptions; the number delivered.
+
+        Why the order: after a stall the queues of several topics fill at once,
+        and a callback that compares topics (the feature extractor aligns four
+        sensor sites in time) must not see one topic's whole backlog before the
+        others'. Each turn delivers the run of the oldest queue's messages that
+        arrived before any other queue's head, so a lone busy topic is one call.
+        """
+        active = [s for s in self._subs.values() if s.queue]
+        budget = sum(len(s.queue) for s in active)  # what arrives during the callbacks waits for the next spin
         n = 0
-        for s in list(self._subs.values()):
-            if s.queue and not self._shutdown:
-                n += s._deliver_all(len(s.queue))
+        while budget > 0 and not self._shutdown:
+            active = [s for s in active if s.queue]
+            if not active:
+                break
+            if len(active) == 1:
+                return n + active[0]._deliver_all(budget)
+            active.sort(key=lambda s: s.queue[0][4])
+            first, later = active[0], active[1].queue[0][4]
+            run = 0
+            for item in first.queue:
+                if item[4] >= later or run == budget:
+                    break
+                run += 1
+            done = first._deliver_all(max(run, 1))
+            n += done
+            budget -= max(done, 1)
         return n
 
     def _serve(self, timeout_ms: int) -> None:

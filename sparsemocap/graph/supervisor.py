@@ -6,6 +6,13 @@ SIGTERM, wait, SIGKILL to each process group -- and reaps every one of them. The
 daemon, if the launcher started it, is started first and stopped last. Generated
 parameter files live in one temporary folder removed at shutdown.
 
+The graph daemon is watched like a respawning node, whoever started it: the launcher's own
+daemon by its exit, one found already running (another launch's, a hand-started one) by a
+ping every second. When it is gone a new one is started with the same back-off and
+give-up as a node (the launch stops if it keeps dying: no node works without it); the
+nodes notice at their next heartbeat and register again with the new daemon. If another
+process brings one up first, that one is watched instead.
+
 Policy, as ``ros2 launch``: a process that exits is reported and the rest keep running,
 unless it is ``required`` (then everything stops) or ``respawn`` (then it is restarted
 after ``respawn_delay`` doubled at every death in a row, and given up after
@@ -41,6 +48,10 @@ from sparsemocap.graph.launch import CONFIG_ERROR_EXIT, ProcessAction
 __all__ = ["Supervisor", "describe_exit", "backoff_delay"]
 
 _MAX_BACKOFF = 30.0  # s; the longest wait between respawns
+_DAEMON_RESPAWN_DELAY = 0.5  # s; the first wait before replacing a graph daemon, doubled at every death in a row
+_DAEMON_START_TIMEOUT = 10.0  # s; a new daemon that does not answer by then is counted as a death
+_DAEMON_PING_S = 1.0  # s between pings of a daemon another process started
+_DAEMON_MISSES = 3  # unanswered pings in a row before it counts as gone (a busy daemon may miss one)
 
 # argv: LAUNCHER_PID PROGRAM ARGS...; PR_SET_PDEATHSIG = 1, kept across execve
 _DEATHSIG_SHIM = (
@@ -77,7 +88,7 @@ class _Child:
     action: ProcessAction
     params_file: Path | None = None
     popen: subprocess.Popen | None = None
-    state: str = "pending"  # pending | running | waiting (to respawn) | down
+    state: str = "pending"  # pending | starting (the daemon only) | running | waiting (to respawn) | down
     deaths: deque = field(default_factory=deque)  # death times (monotonic s)
     in_row: int = 0
     next_start: float = 0.0
@@ -97,7 +108,8 @@ class Supervisor:
     out : text stream, default=sys.stdout
         Where prefixed output lines and the launcher's own ``[launch]`` reports go.
     start_daemon : bool, default=True
-        Start the graph daemon first if none is running (and stop it last).
+        Start the graph daemon first if none is running (and stop it last); watch the
+        daemon, this one or one found running, and start a new one when it is gone.
     max_deaths : int, default=5
         A respawning process that dies this many times within ``death_window`` is left down.
     death_window : float, default=60.0
@@ -125,7 +137,9 @@ class Supervisor:
         self._reason = ""
         self._lock = threading.Lock()
         self._children: list[_Child] = []
-        self._daemon: _Child | None = None
+        self._daemon: _Child | None = None  # the daemon watched: started here (popen) or found running (no popen)
+        self._daemon_misses = 0
+        self._daemon_next_ping = 0.0
         self._tmp: Path | None = None
         self._log_folder: Path | None = None
         self.exit_code = 0
@@ -191,11 +205,8 @@ class Supervisor:
                     self._on_exit(child, child.popen.returncode)
                 elif child.state == "waiting" and now >= child.next_start:
                     self._start(child)
-            if self._daemon is not None and self._daemon.state == "running" and self._daemon.popen.poll() is not None:
-                self._collect(self._daemon)
-                self._daemon.state = "down"
-                self.report(f"graph daemon stopped unexpectedly ({describe_exit(self._daemon.popen.returncode)}): "
-                            f"{self._daemon.last_stderr or 'no error output'}")
+            if self._daemon is not None:
+                self._watch_daemon(now)
             if self._children and all(c.state == "down" for c in self._children):
                 self.request_shutdown("all processes have exited")
             elif not self._children:
@@ -321,31 +332,134 @@ class Supervisor:
 
     # ----------------------------------------------------------------- daemon
     def _start_daemon(self) -> None:
+        """Start the graph daemon unless one answers already, wait until it does; watch it either way."""
         if not self.start_daemon:
             return
         try:
-            from sparsemocap.graph.daemon import daemon_command, is_running
+            from sparsemocap.graph.daemon import is_running
         except ImportError:
             return  # the runtime's daemon does not exist yet: nodes find each other without it
+        self._daemon = _Child(ProcessAction(kind="executable", label="daemon", program=[]))
         if is_running():
+            self._adopt_daemon(time.monotonic())
             return
+        if not self._spawn_daemon():
+            self._daemon.state = "down"  # not watched: a daemon that cannot start at all would only loop
+            return
+        daemon = self._daemon
+        deadline = time.monotonic() + _DAEMON_START_TIMEOUT
+        while not is_running() and daemon.popen.poll() is None and time.monotonic() < deadline and not self._stop.is_set():
+            self._stop.wait(0.05)
+        if daemon.popen.poll() is None:
+            daemon.state = "running"  # answering, or slow: a silent one is noticed only when it exits
+        elif is_running():
+            self.report("graph daemon started elsewhere meanwhile; watching that one")
+            self._adopt_daemon(time.monotonic())
+        else:
+            self._collect(daemon)
+            daemon.state = "down"  # a first start that fails (bad address, keys) would fail again: not retried
+            self.report(f"graph daemon failed to start ({describe_exit(daemon.popen.returncode)}): {daemon.last_stderr}")
+
+    def _spawn_daemon(self) -> bool:
+        """Start a daemon process (state ``starting``); False, reported, if it cannot be started."""
+        from sparsemocap.graph.daemon import daemon_command
+        daemon = self._daemon
         argv = list(daemon_command())
-        daemon = _Child(ProcessAction(kind="executable", label="daemon", program=argv))
+        daemon.action = ProcessAction(kind="executable", label="daemon", program=argv)
+        daemon.last_stderr = ""
         try:
             self._spawn(daemon, argv)
         except OSError as exc:
             self.report(f"cannot start the graph daemon ({shlex.join(argv)}): {exc}")
-            return
-        self._daemon = daemon
+            return False
+        daemon.state = "starting"
         self.report(f"started graph daemon (pid {daemon.popen.pid})")
         self._pump_output(daemon)
-        deadline = time.monotonic() + 10.0
-        while not is_running() and daemon.popen.poll() is None and time.monotonic() < deadline and not self._stop.is_set():
-            self._stop.wait(0.05)
+        return True
+
+    def _adopt_daemon(self, now: float) -> None:
+        """Watch a daemon another process started (by pings: it is not our child)."""
+        self._daemon.popen = None
+        self._daemon.state = "running"
+        self._daemon.started_at = now
+        self._daemon_misses = 0
+        self._daemon_next_ping = now + _DAEMON_PING_S
+
+    def _watch_daemon(self, now: float) -> None:
+        """One supervision step for the daemon: notice it gone, start a new one when due."""
+        daemon = self._daemon
+        if daemon.state == "starting":
+            self._check_daemon_start(now)
+        elif daemon.state == "waiting" and now >= daemon.next_start:
+            self._replace_daemon(now)
+        elif daemon.state == "running":
+            gone = self._daemon_gone(now)
+            if gone:
+                self._on_daemon_death(now, gone)
+
+    def _check_daemon_start(self, now: float) -> None:
+        """A daemon being started: running once it answers; a death if it exits or stays silent."""
+        from sparsemocap.graph.daemon import is_running
+        daemon = self._daemon
         if daemon.popen.poll() is not None:
             self._collect(daemon)
+            if is_running():  # it lost the race to a daemon another launcher started meanwhile
+                self.report("graph daemon started elsewhere meanwhile; watching that one")
+                self._adopt_daemon(now)
+                return
+            self._on_daemon_death(now, f"failed to start ({describe_exit(daemon.popen.returncode)}): "
+                                       f"{daemon.last_stderr or 'no error output'}")
+        elif is_running(timeout=0.2):
+            daemon.state = "running"
+        elif now - daemon.started_at > _DAEMON_START_TIMEOUT:
+            self._stop_group([daemon])
+            self._on_daemon_death(now, f"did not answer within {_DAEMON_START_TIMEOUT:g} s of starting")
+
+    def _daemon_gone(self, now: float) -> str | None:
+        """How the watched daemon went away, or None while it is there."""
+        daemon = self._daemon
+        if daemon.popen is not None:
+            if daemon.popen.poll() is None:
+                return None
+            self._collect(daemon)
+            return (f"stopped unexpectedly ({describe_exit(daemon.popen.returncode)}): "
+                    f"{daemon.last_stderr or 'no error output'}")
+        if now < self._daemon_next_ping:
+            return None
+        from sparsemocap.graph.daemon import is_running
+        self._daemon_misses = 0 if is_running() else self._daemon_misses + 1
+        self._daemon_next_ping = time.monotonic() + _DAEMON_PING_S
+        if self._daemon_misses < _DAEMON_MISSES:
+            return None
+        return f"(started elsewhere) stopped answering ({_DAEMON_MISSES} pings in a row)"
+
+    def _on_daemon_death(self, now: float, how: str) -> None:
+        """Count a daemon death as a respawning node's; schedule a new one, or stop the launch."""
+        daemon = self._daemon
+        daemon.deaths.append(now)
+        while daemon.deaths and now - daemon.deaths[0] > self.death_window:
+            daemon.deaths.popleft()
+        daemon.in_row = 1 if now - daemon.started_at > self.death_window else daemon.in_row + 1
+        if len(daemon.deaths) >= self.max_deaths:
             daemon.state = "down"
-            self.report(f"graph daemon failed to start ({describe_exit(daemon.popen.returncode)}): {daemon.last_stderr}")
+            self.report(f"graph daemon keeps dying: {how}; {len(daemon.deaths)} deaths within "
+                        f"{self.death_window:g} s, leaving it down")
+            self.exit_code = 1
+            self.request_shutdown("the graph daemon keeps dying")
+            return
+        delay = backoff_delay(_DAEMON_RESPAWN_DELAY, daemon.in_row)
+        daemon.state = "waiting"
+        daemon.next_start = now + delay
+        self.report(f"graph daemon {how}; starting a new one in {delay:.2g} s")
+
+    def _replace_daemon(self, now: float) -> None:
+        """Start the new daemon, unless one answers already (another launcher was quicker)."""
+        from sparsemocap.graph.daemon import is_running
+        if is_running():
+            self.report("graph daemon started elsewhere meanwhile; watching that one")
+            self._adopt_daemon(now)
+        elif not self._spawn_daemon():
+            self._on_daemon_death(now, "could not be started")
 
     # ----------------------------------------------------------------- shutdown
     def _stop_group(self, children: list[_Child]) -> None:
@@ -388,7 +502,7 @@ class Supervisor:
         self._stop_group(self._children)
         for c in self._children:
             c.state = "down"
-        if self._daemon is not None:
+        if self._daemon is not None and self._daemon.popen is not None:
             was_running = self._daemon.popen.poll() is None
             self._stop_group([self._daemon])
             if was_running:

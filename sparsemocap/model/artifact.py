@@ -30,6 +30,7 @@ from __future__ import annotations
 import datetime as _dt
 import io
 import json
+import math
 import zipfile
 from pathlib import Path
 
@@ -128,9 +129,10 @@ def save_model(path, model, provenance: dict | None = None) -> Path:
     return path
 
 
-def _decode(v, arrays, where: str):
+def _decode(v, arrays, where: str, at: str = "model"):
+    """The object encoded by tree entry ``v``; ``where`` is the file, ``at`` the entry's place in the tree."""
     if isinstance(v, list):
-        return [_decode(x, arrays, where) for x in v]
+        return [_decode(x, arrays, where, f"{at}[{i}]") for i, x in enumerate(v)]
     if not isinstance(v, dict):
         return v
     if "__array__" in v:
@@ -139,27 +141,58 @@ def _decode(v, arrays, where: str):
             raise ArtifactError(f"{where}: missing array 'arrays/{key}.npy'")
         return arrays[key]
     if "__csr__" in v:
-        p = {k: _decode(x, arrays, where) for k, x in v["__csr__"].items()}
+        p = {k: _decode(x, arrays, where, f"{at}.{k}") for k, x in v["__csr__"].items()}
         return sp.csr_matrix((p["data"], p["indices"], p["indptr"]), shape=tuple(v["shape"]))
     if "__clips__" in v:
-        return Clips(**{k: _decode(x, arrays, where) for k, x in v["__clips__"].items()})
+        return Clips(**{k: _decode(x, arrays, where, f"{at}.{k}") for k, x in v["__clips__"].items()})
     if "__tuple__" in v:
-        return tuple(_decode(x, arrays, where) for x in v["__tuple__"])
+        return tuple(_decode(x, arrays, where, f"{at}[{i}]") for i, x in enumerate(v["__tuple__"]))
     if "__dict__" in v:
-        return {k: _decode(x, arrays, where) for k, x in v["__dict__"].items()}
+        return {k: _decode(x, arrays, where, f"{at}.{k}") for k, x in v["__dict__"].items()}
     if "__estimator__" in v:
-        name = v["__estimator__"]
-        if name not in _REGISTRY:
-            raise ArtifactError(f"{where}: unknown estimator class '{name}' (known: {', '.join(sorted(_REGISTRY))})")
-        est = _REGISTRY[name](**_decode(v["params"], arrays, where))
-        for a, x in v["state"].items():
-            setattr(est, a, _decode(x, arrays, where))
-        return est
-    raise ArtifactError(f"{where}: unrecognised entry with keys {sorted(v)}")
+        return _decode_estimator(v, arrays, where, at)
+    raise ArtifactError(f"{where}: {at}: unrecognised entry with keys {sorted(v)}")
+
+
+def _decode_estimator(v: dict, arrays, where: str, at: str):
+    """An estimator entry: its class, parameters checked by the class's own table, then its fitted state.
+
+    The checks run here, on load, so a damaged file is refused naming the entry
+    instead of failing later inside decoding (a bad ``emission``) or with sklearn's
+    "not fitted" (an emptied ``state``).
+    """
+    from sklearn.utils._param_validation import InvalidParameterError
+
+    name = v["__estimator__"]
+    if name not in _REGISTRY:
+        raise ArtifactError(f"{where}: {at}: unknown estimator class {name!r} (known: {', '.join(sorted(_REGISTRY))})")
+    params = _decode(v["params"], arrays, where, f"{at}.params")
+    if not isinstance(params, dict):
+        raise ArtifactError(f"{where}: {at}.params must be a mapping of {name} parameters, got {type(params).__name__}")
+    state = v.get("state")
+    if not isinstance(state, dict) or not state:
+        got = "an empty mapping" if isinstance(state, dict) else type(state).__name__
+        raise ArtifactError(f"{where}: {at}.state must hold the fitted {name} (its attributes ending in '_'), got {got}")
+    try:
+        est = _REGISTRY[name](**params)
+    except TypeError as e:  # a parameter the class does not take
+        raise ArtifactError(f"{where}: {at}.params do not match {name} ({e})") from None
+    try:
+        est._validate_params()  # the estimator's own _parameter_constraints, as fit checks them
+    except InvalidParameterError as e:
+        raise ArtifactError(f"{where}: {at}.params: {e}") from None
+    for a, x in state.items():
+        setattr(est, a, _decode(x, arrays, where, f"{at}.{a}"))
+    return est
 
 
 def read_meta(path) -> dict:
-    """The metadata of a model file (format, version, provenance), checked."""
+    """The metadata of a model file (format, version, provenance), checked.
+
+    Structure and types are checked here (a mapping; ``version`` an int;
+    ``provenance`` a mapping whose ``rate`` is a finite positive number), so every
+    reader of the provenance can trust it; each refusal names the field and the file.
+    """
     path = Path(path)
     try:
         with zipfile.ZipFile(path) as z:
@@ -170,19 +203,57 @@ def read_meta(path) -> dict:
         raise ArtifactError(f"{path}: not a sparsemocap model file (not a zip archive: {e})") from None
     except FileNotFoundError:
         raise ArtifactError(f"{path}: no such model file") from None
-    except json.JSONDecodeError as e:
+    except IsADirectoryError:
+        raise ArtifactError(f"{path}: is a folder, not a model file") from None
+    except OSError as e:  # no permission, a device, an I/O error
+        raise ArtifactError(f"{path}: cannot read the model file ({e.strerror or e})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise ArtifactError(f"{path}: corrupt 'meta.json' ({e})") from None
+    _check_meta(meta, path)
+    return meta
+
+
+def _check_meta(meta, path: Path) -> None:
+    """Refuse a ``meta.json`` of the wrong shape, naming the field (the tree is checked by ``_decode``)."""
+    if not isinstance(meta, dict):
+        raise ArtifactError(f"{path}: 'meta.json' must be a JSON object, got a {type(meta).__name__}")
     if meta.get("format") != FORMAT:
         raise ArtifactError(f"{path}: format {meta.get('format')!r}, expected {FORMAT!r}")
-    if meta.get("version") not in READABLE_VERSIONS:
+    version = meta.get("version")
+    # bool is an int subclass and 4.0 == 4: only a JSON integer is a version
+    if type(version) is not int or version not in READABLE_VERSIONS:
         *older, newest = (str(v) for v in READABLE_VERSIONS)
         expected = f"{', '.join(older)} or {newest}" if older else newest
-        raise ArtifactError(f"{path}: model format version {meta.get('version')!r}, expected {expected} "
+        kind = "" if type(version) is int else f" (a {type(version).__name__}, not an integer)"
+        raise ArtifactError(f"{path}: model format version {version!r}{kind}, expected {expected} "
                             "(retrain or convert the model)")
     for key in ("model", "provenance"):
         if key not in meta:
             raise ArtifactError(f"{path}: 'meta.json' lacks the '{key}' key")
-    return meta
+    if not isinstance(meta["model"], dict):
+        raise ArtifactError(f"{path}: 'model' in 'meta.json' must be an encoded model (a JSON object), "
+                            f"got a {type(meta['model']).__name__}")
+    _check_provenance(meta["provenance"], path)
+
+
+def _check_provenance(prov, path: Path) -> None:
+    """The provenance fields readers rely on: a mapping; ``rate`` (Hz) finite and > 0; ``sites`` valid sites."""
+    if not isinstance(prov, dict):
+        raise ArtifactError(f"{path}: 'provenance' must be a JSON object, got a {type(prov).__name__}")
+    if "rate" in prov:
+        rate = prov["rate"]
+        if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not math.isfinite(rate) or rate <= 0:
+            raise ArtifactError(f"{path}: provenance.rate must be a finite number of Hz > 0, got {rate!r}")
+    if prov.get("sites") is not None:
+        from sparsemocap.sensors.sites import sites_from_config
+
+        try:
+            sites_from_config(prov["sites"])
+        except ValueError as e:
+            raise ArtifactError(f"{path}: provenance.sites: {e}") from None
+    if "skeleton" in prov and not isinstance(prov["skeleton"], dict):
+        raise ArtifactError(f"{path}: provenance.skeleton must be a JSON object (a skeleton record), "
+                            f"got a {type(prov['skeleton']).__name__}")
 
 
 def load_model(path):
@@ -199,5 +270,7 @@ def load_model(path):
         raise ArtifactError(f"{path}: corrupt array data ({e})") from None
     try:
         return _decode(meta["model"], arrays, str(path))
-    except (TypeError, KeyError) as e:
-        raise ArtifactError(f"{path}: model entry does not match its class ({e})") from None
+    except ArtifactError:
+        raise
+    except (TypeError, KeyError, AttributeError, ValueError, IndexError) as e:  # an entry of the wrong shape
+        raise ArtifactError(f"{path}: model entry does not match its class ({type(e).__name__}: {e})") from None

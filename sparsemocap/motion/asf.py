@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from . import quat
-from .skeleton import Motion, MotionFormatError, Skeleton
+from .skeleton import Motion, MotionFormatError, Skeleton, quoted
 
 INCH = 0.0254
 _AXES = {"x": 0, "y": 1, "z": 2}
@@ -36,15 +36,15 @@ def _lines(path) -> list[str]:
 
 def _floats(path, lineno, tokens, n=None, what="numbers"):
     if n is not None and len(tokens) != n:
-        raise MotionFormatError(path, lineno, f"expected {n} {what}, got {len(tokens)}: {' '.join(tokens)!r}")
+        raise MotionFormatError(path, lineno, f"expected {n} {what}, got {len(tokens)}: {quoted(' '.join(tokens))}")
     out = []
     for tok in tokens:
         try:
             v = float(tok)
         except ValueError:
-            raise MotionFormatError(path, lineno, f"expected a number in {what}, got {tok!r}") from None
+            raise MotionFormatError(path, lineno, f"expected a number in {what}, got {quoted(tok)}") from None
         if not np.isfinite(v):
-            raise MotionFormatError(path, lineno, f"expected a finite number in {what}, got {tok!r}")
+            raise MotionFormatError(path, lineno, f"expected a finite number in {what}, got {quoted(tok)}")
         out.append(v)
     return out
 
@@ -140,14 +140,14 @@ def read_asf(path, length_unit: float | None = None) -> AsfSkeleton:
         tokens = line.split()
         if tokens[0].startswith(":"):
             if bone is not None:
-                raise MotionFormatError(path, lineno, f"expected 'end' closing bone {bone.get('name')!r} before {tokens[0]}")
+                raise MotionFormatError(path, lineno, f"expected 'end' closing bone {quoted(bone.get('name'))} before {tokens[0]}")
             section = tokens[0].lower()
             seen.add(section)
             continue
         key = tokens[0].lower()
         if section == ":units":
             if len(tokens) != 2:
-                raise MotionFormatError(path, lineno, f"expected '<quantity> <value>' in :units, got {line!r}")
+                raise MotionFormatError(path, lineno, f"expected '<quantity> <value>' in :units, got {quoted(line)}")
             units[key] = (tokens[1], lineno)
         elif section == ":root":
             if key in ("order", "axis"):
@@ -164,16 +164,16 @@ def read_asf(path, length_unit: float | None = None) -> AsfSkeleton:
                     raise MotionFormatError(path, lineno, "'end' without 'begin'")
                 for field in ("name", "direction", "length", "axis"):
                     if field not in bone:
-                        raise MotionFormatError(path, bone["line"], f"bone {bone.get('name', '?')!r} has no {field!r} line")
+                        raise MotionFormatError(path, bone["line"], f"bone {quoted(bone.get('name', '?'))} has no {quoted(field)} line")
                 if bone["name"] in bones or bone["name"] == "root":
-                    raise MotionFormatError(path, bone["line"], f"bone {bone['name']!r} defined twice")
+                    raise MotionFormatError(path, bone["line"], f"bone {quoted(bone['name'])} defined twice")
                 bones[bone["name"]] = bone
                 bone = None
             elif bone is None:
-                raise MotionFormatError(path, lineno, f"expected 'begin' in :bonedata, got {line!r}")
+                raise MotionFormatError(path, lineno, f"expected 'begin' in :bonedata, got {quoted(line)}")
             elif key == "name":
                 if len(tokens) != 2:
-                    raise MotionFormatError(path, lineno, f"expected 'name <bone>', got {line!r}")
+                    raise MotionFormatError(path, lineno, f"expected 'name <bone>', got {quoted(line)}")
                 bone["name"] = tokens[1]
             elif key == "direction":
                 bone["direction"] = _floats(path, lineno, tokens[1:], 3, "direction values")
@@ -181,14 +181,14 @@ def read_asf(path, length_unit: float | None = None) -> AsfSkeleton:
                 bone["length"] = _floats(path, lineno, tokens[1:], 1, "length value")[0]
             elif key == "axis":
                 if len(tokens) != 5 or sorted(tokens[4].lower()) != ["x", "y", "z"]:
-                    raise MotionFormatError(path, lineno, f"expected 'axis <a> <b> <c> <order like XYZ>', got {line!r}")
+                    raise MotionFormatError(path, lineno, f"expected 'axis <a> <b> <c> <order like XYZ>', got {quoted(line)}")
                 bone["axis"] = _floats(path, lineno, tokens[1:4], 3, "axis angles")
                 bone["axis_order"] = tokens[4].lower()
             elif key == "dof":
                 dof = [t.lower() for t in tokens[1:]]
                 bad = [t for t in dof if t not in ("rx", "ry", "rz")]
                 if bad:
-                    raise MotionFormatError(path, lineno, f"expected rotation dof (rx ry rz), got {' '.join(bad)!r} (translation/length dof are not supported)")
+                    raise MotionFormatError(path, lineno, f"expected rotation dof (rx ry rz), got {quoted(' '.join(bad))} (translation/length dof are not supported)")
                 bone["dof"] = dof
         elif section == ":hierarchy":
             if key == "begin":
@@ -196,16 +196,16 @@ def read_asf(path, length_unit: float | None = None) -> AsfSkeleton:
             elif key == "end":
                 in_hier = False
             elif not in_hier:
-                raise MotionFormatError(path, lineno, f"expected 'begin' in :hierarchy, got {line!r}")
+                raise MotionFormatError(path, lineno, f"expected 'begin' in :hierarchy, got {quoted(line)}")
             else:
                 for name in tokens:
                     if name != "root" and name not in bones:
-                        raise MotionFormatError(path, lineno, f"unknown bone {name!r} in :hierarchy; bones defined: {', '.join(bones) or 'none'}")
+                        raise MotionFormatError(path, lineno, f"unknown bone {quoted(name)} in :hierarchy; bones defined: {', '.join(bones) or 'none'}")
                 if tokens[0] in children:
-                    raise MotionFormatError(path, lineno, f"bone {tokens[0]!r} listed twice as a parent")
+                    raise MotionFormatError(path, lineno, f"bone {quoted(tokens[0])} listed twice as a parent")
                 children[tokens[0]] = tokens[1:]
     if bone is not None:
-        raise MotionFormatError(path, len(lines), f"file ends inside bone {bone.get('name', '?')!r} (expected 'end')")
+        raise MotionFormatError(path, len(lines), f"file ends inside bone {quoted(bone.get('name', '?'))} (expected 'end')")
     for sec in (":root", ":bonedata", ":hierarchy"):
         if sec not in seen:
             raise MotionFormatError(path, None, f"missing {sec} section (an ASF file needs :root, :bonedata and :hierarchy)")
@@ -216,7 +216,7 @@ def read_asf(path, length_unit: float | None = None) -> AsfSkeleton:
         b = stack.pop()
         for c in children.get(b, []):
             if c in reached or c == "root":
-                raise MotionFormatError(path, None, f"bone {c!r} has more than one parent in :hierarchy (or forms a cycle)")
+                raise MotionFormatError(path, None, f"bone {quoted(c)} has more than one parent in :hierarchy (or forms a cycle)")
             reached[c] = 1
             stack.append(c)
     missing = [b for b in bones if b not in reached]
@@ -233,15 +233,15 @@ def read_asf(path, length_unit: float | None = None) -> AsfSkeleton:
             length_unit = INCH
     angle = units.get("angle", ("deg", None))
     if angle[0].lower() not in ("deg", "rad"):
-        raise MotionFormatError(path, angle[1], f"expected ':units angle deg' or 'rad', got {angle[0]!r}")
+        raise MotionFormatError(path, angle[1], f"expected ':units angle deg' or 'rad', got {quoted(angle[0])}")
     angle_scale = np.pi / 180.0 if angle[0].lower() == "deg" else 1.0
     order_tokens, order_line = root.get("order", (["tx", "ty", "tz", "rx", "ry", "rz"], None))
     root_order = [t.lower() for t in order_tokens]
     if sorted(root_order) != sorted(set(root_order)) or set(root_order) - {"tx", "ty", "tz", "rx", "ry", "rz"}:
-        raise MotionFormatError(path, order_line, f"expected root order of distinct TX TY TZ RX RY RZ, got {' '.join(order_tokens)!r}")
+        raise MotionFormatError(path, order_line, f"expected root order of distinct TX TY TZ RX RY RZ, got {quoted(' '.join(order_tokens))}")
     axis_tokens, axis_line = root.get("axis", (["XYZ"], None))
     if len(axis_tokens) != 1 or sorted(axis_tokens[0].lower()) != ["x", "y", "z"]:
-        raise MotionFormatError(path, axis_line, f"expected root 'axis' like XYZ, got {' '.join(axis_tokens)!r}")
+        raise MotionFormatError(path, axis_line, f"expected root 'axis' like XYZ, got {quoted(' '.join(axis_tokens))}")
     return AsfSkeleton(path, length_unit, angle_scale, root_order, axis_tokens[0].lower(),
                        root.get("position", [0.0, 0.0, 0.0]), root.get("orientation", [0.0, 0.0, 0.0]),
                        bones, children)
@@ -337,10 +337,10 @@ def read_amc(path, asf: AsfSkeleton, fps: float = 120.0, name: str | None = None
             continue
         if line.startswith(":"):
             if row is not None:
-                raise MotionFormatError(path, lineno, f"expected bone data or a frame number, got header {line!r} after the first frame")
+                raise MotionFormatError(path, lineno, f"expected bone data or a frame number, got header {quoted(line)} after the first frame")
             key = line.split()[0].upper()
             if key not in (":FULLY-SPECIFIED", ":DEGREES", ":RADIANS"):
-                raise MotionFormatError(path, lineno, f"unknown AMC header {line!r} (expected :FULLY-SPECIFIED, :DEGREES or :RADIANS)")
+                raise MotionFormatError(path, lineno, f"unknown AMC header {quoted(line)} (expected :FULLY-SPECIFIED, :DEGREES or :RADIANS)")
             header.add(key)
             continue
         if _FRAME.match(line):
@@ -357,14 +357,14 @@ def read_amc(path, asf: AsfSkeleton, fps: float = 120.0, name: str | None = None
             continue
         tokens = line.split()
         if row is None:
-            raise MotionFormatError(path, lineno, f"expected a frame number before bone data, got {line!r}")
+            raise MotionFormatError(path, lineno, f"expected a frame number before bone data, got {quoted(line)}")
         bone = tokens[0]
         if bone not in width:
             known = ", ".join(movable)
-            raise MotionFormatError(path, lineno, f"unknown bone {bone!r} in frame {frame_no} (bones with dof in {Path(asf.path).name}: {known})")
+            raise MotionFormatError(path, lineno, f"unknown bone {quoted(bone)} in frame {frame_no} (bones with dof in {Path(asf.path).name}: {known})")
         if bone in listed:
-            raise MotionFormatError(path, lineno, f"bone {bone!r} listed twice in frame {frame_no}")
-        vals = _floats(path, lineno, tokens[1:], width[bone], f"values for {bone!r} (dof {' '.join(asf.dof(bone))})")
+            raise MotionFormatError(path, lineno, f"bone {quoted(bone)} listed twice in frame {frame_no}")
+        vals = _floats(path, lineno, tokens[1:], width[bone], f"values for {quoted(bone)} (dof {' '.join(asf.dof(bone))})")
         row[col[bone]:col[bone] + width[bone]] = vals
         listed.add(bone)
     if data is None:

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from . import quat
-from .skeleton import Motion, MotionFormatError, Skeleton
+from .skeleton import Motion, MotionFormatError, Skeleton, quoted
 
 _CHANNELS = {"xposition": "px", "yposition": "py", "zposition": "pz",
              "xrotation": "rx", "yrotation": "ry", "zrotation": "rz"}
@@ -38,9 +38,9 @@ def _number(path, lineno, tok, what):
     try:
         v = float(tok)
     except ValueError:
-        raise MotionFormatError(path, lineno, f"expected a number for {what}, got {tok!r}") from None
+        raise MotionFormatError(path, lineno, f"expected a number for {what}, got {quoted(tok)}") from None
     if not np.isfinite(v):
-        raise MotionFormatError(path, lineno, f"expected a finite number for {what}, got {tok!r}")
+        raise MotionFormatError(path, lineno, f"expected a finite number for {what}, got {quoted(tok)}")
     return v
 
 
@@ -71,11 +71,11 @@ def read_bvh(path, unit: float | None = None, name: str | None = None) -> Motion
         if parts and parts[0].upper() == "MOTION":
             motion_line = lineno
             if len(parts) != 1:
-                raise MotionFormatError(path, lineno, f"expected 'MOTION' alone on its line, got {line.strip()!r}")
+                raise MotionFormatError(path, lineno, f"expected 'MOTION' alone on its line, got {quoted(line.strip())}")
             break
         toks.extend((p, lineno) for p in parts)
     if not toks or toks[0][0].upper() != "HIERARCHY":
-        raise MotionFormatError(path, toks[0][1] if toks else 1, f"missing header: expected 'HIERARCHY' first, got {toks[0][0] if toks else 'an empty file'!r}")
+        raise MotionFormatError(path, toks[0][1] if toks else 1, f"missing header: expected 'HIERARCHY' first, got {quoted(toks[0][0] if toks else 'an empty file')}")
     end_line = toks[-1][1] if toks else 1
     pos = 1
 
@@ -89,7 +89,7 @@ def read_bvh(path, unit: float | None = None, name: str | None = None) -> Motion
     def expect(word, what=None):
         tok, ln = take(what or repr(word))
         if tok.upper() != word.upper():
-            raise MotionFormatError(path, ln, f"expected {what or repr(word)}, got {tok!r}")
+            raise MotionFormatError(path, ln, f"expected {what or repr(word)}, got {quoted(tok)}")
         return ln
 
     names: list[str] = []
@@ -108,7 +108,7 @@ def read_bvh(path, unit: float | None = None, name: str | None = None) -> Motion
 
     tok, ln = take("'ROOT'")
     if tok.upper() != "ROOT":
-        raise MotionFormatError(path, ln, f"expected 'ROOT', got {tok!r}")
+        raise MotionFormatError(path, ln, f"expected 'ROOT', got {quoted(tok)}")
     jname, _ = take("the root's name")
     expect("{")
     names.append(jname)
@@ -123,12 +123,12 @@ def read_bvh(path, unit: float | None = None, name: str | None = None) -> Motion
         cur = stack[-1]
         if key == "CHANNELS":
             if channels[cur] or end_site[cur]:
-                raise MotionFormatError(path, ln, f"joint {names[cur]!r} has a second CHANNELS line" if not end_site[cur] else "End Site has no channels")
+                raise MotionFormatError(path, ln, f"joint {quoted(names[cur])} has a second CHANNELS line" if not end_site[cur] else "End Site has no channels")
             ntok, nln = take("the channel count")
             try:
                 n = int(ntok)
             except ValueError:
-                raise MotionFormatError(path, nln, f"expected a channel count, got {ntok!r}") from None
+                raise MotionFormatError(path, nln, f"expected a channel count, got {quoted(ntok)}") from None
             if not 0 <= n <= 6:
                 raise MotionFormatError(path, nln, f"expected 0 to 6 channels, got {n}")
             chans = []
@@ -136,11 +136,11 @@ def read_bvh(path, unit: float | None = None, name: str | None = None) -> Motion
                 ctok, cln = take(f"{n} channel names")
                 c = _CHANNELS.get(ctok.lower())
                 if c is None:
-                    raise MotionFormatError(path, cln, f"expected a channel name (Xposition ... Zrotation), got {ctok!r}")
+                    raise MotionFormatError(path, cln, f"expected a channel name (Xposition ... Zrotation), got {quoted(ctok)}")
                 if c in chans:
-                    raise MotionFormatError(path, cln, f"channel {ctok} listed twice for joint {names[cur]!r}")
+                    raise MotionFormatError(path, cln, f"channel {ctok} listed twice for joint {quoted(names[cur])}")
                 if c.startswith("p") and cur != 0:
-                    raise MotionFormatError(path, cln, f"position channels are supported only on the ROOT, got {ctok} on {names[cur]!r}")
+                    raise MotionFormatError(path, cln, f"position channels are supported only on the ROOT, got {ctok} on {quoted(names[cur])}")
                 chans.append(c)
             channels[cur] = chans
         elif key in ("JOINT", "END"):
@@ -155,7 +155,7 @@ def read_bvh(path, unit: float | None = None, name: str | None = None) -> Motion
                     jname += "_"
             expect("{")
             if jname in names:
-                raise MotionFormatError(path, ln, f"joint name {jname!r} used twice")
+                raise MotionFormatError(path, ln, f"joint name {quoted(jname)} used twice")
             names.append(jname)
             parents.append(cur)
             offsets.append(read_offset())
@@ -169,9 +169,9 @@ def read_bvh(path, unit: float | None = None, name: str | None = None) -> Motion
         elif key == "ROOT":
             raise MotionFormatError(path, ln, "only one ROOT is supported")
         else:
-            raise MotionFormatError(path, ln, f"expected 'JOINT', 'End Site', 'CHANNELS' or '}}', got {tok!r}")
+            raise MotionFormatError(path, ln, f"expected 'JOINT', 'End Site', 'CHANNELS' or '}}', got {quoted(tok)}")
     if pos != len(toks):
-        raise MotionFormatError(path, toks[pos][1], f"expected 'MOTION' after the hierarchy, got {toks[pos][0]!r}")
+        raise MotionFormatError(path, toks[pos][1], f"expected 'MOTION' after the hierarchy, got {quoted(toks[pos][0])}")
     if motion_line is None:
         raise MotionFormatError(path, len(lines), "missing 'MOTION' section after the hierarchy")
 
@@ -185,7 +185,7 @@ def read_bvh(path, unit: float | None = None, name: str | None = None) -> Motion
         ln, p = rest[k]
         joined = " ".join(p)
         if not joined.lower().startswith(label.lower()):
-            raise MotionFormatError(path, ln, f"expected '{label} <value>', got {joined!r}")
+            raise MotionFormatError(path, ln, f"expected '{label} <value>', got {quoted(joined)}")
         value = joined[len(label):].strip().lstrip(":").strip()
         return ln, value
 
@@ -193,7 +193,7 @@ def read_bvh(path, unit: float | None = None, name: str | None = None) -> Motion
     try:
         n_frames = int(v)
     except ValueError:
-        raise MotionFormatError(path, ln, f"expected an integer frame count after 'Frames:', got {v!r}") from None
+        raise MotionFormatError(path, ln, f"expected an integer frame count after 'Frames:', got {quoted(v)}") from None
     if n_frames < 1:
         raise MotionFormatError(path, ln, f"expected at least one frame, got Frames: {n_frames}")
     ln, v = header(1, "Frame Time:")
@@ -214,7 +214,7 @@ def read_bvh(path, unit: float | None = None, name: str | None = None) -> Motion
             data[f] = [float(t) for t in p]
         except ValueError:
             bad = next(t for t in p if not _is_float(t))
-            raise MotionFormatError(path, ln, f"expected a number in frame {f}, got {bad!r}") from None
+            raise MotionFormatError(path, ln, f"expected a number in frame {f}, got {quoted(bad)}") from None
         if not np.all(np.isfinite(data[f])):
             raise MotionFormatError(path, ln, f"expected finite numbers in frame {f}")
 

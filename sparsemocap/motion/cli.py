@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -9,13 +11,30 @@ import numpy as np
 
 
 def _load(args):
-    from .io import load_motion
+    from .io import SkeletonNotFoundError, load_motion
     from .data import find_trial
     import re
     src = args.file
     if not Path(src).exists() and re.match(r"^\d+_\d+$", src):
         src = find_trial(src, getattr(args, "data", None))
-    return load_motion(src, asf=args.asf, fps=args.fps, unit=args.unit)
+    try:
+        return load_motion(src, asf=args.asf, fps=args.fps, unit=args.unit)
+    except SkeletonNotFoundError as exc:  # on the command line the skeleton is given with --asf
+        raise exc.with_option("--asf ASF") from None
+
+
+def _positive(text: str) -> float:
+    """An argparse type: a finite number > 0 (a NaN or 0 unit, a 0 fps would make a broken file).
+
+    argparse prefixes the message with the option ("argument --unit: ...").
+    """
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
+    return v
 
 
 def _info(args) -> int:
@@ -42,7 +61,7 @@ def _convert(args) -> int:
     m = _load(args)
     if args.start is not None or args.stop is not None:
         m = m.cut(args.start or 0, args.stop)
-    if args.resample:
+    if args.resample is not None:
         m = m.resample(args.resample)
     if args.mirror:
         m = m.mirror()
@@ -89,8 +108,8 @@ def register(subparsers) -> None:
     def common(p):
         p.add_argument("file", metavar="FILE", help="an .amc or .bvh file, or a CMU trial id such as 02_01")
         p.add_argument("--asf", help="ASF skeleton of an AMC (default: <subject>.asf beside it)")
-        p.add_argument("--fps", type=float, help="AMC frame rate (default: CMU INDEX.txt, else 120)")
-        p.add_argument("--unit", type=float, help="metres per file length unit (default: ASF :units / BVH detected)")
+        p.add_argument("--fps", type=_positive, help="AMC frame rate (default: CMU INDEX.txt, else 120)")
+        p.add_argument("--unit", type=_positive, help="metres per file length unit (default: ASF :units / BVH detected)")
         p.add_argument("--data", help="data root for trial ids (default: see 'sparsemocap data path')")
 
     info = msub.add_parser("info", help="skeleton, frames, rate, duration, units of a motion file")
@@ -101,7 +120,7 @@ def register(subparsers) -> None:
     conv.add_argument("-o", "--output", required=True, help="output .bvh path")
     conv.add_argument("--start", type=int, help="first frame to keep (0-based)")
     conv.add_argument("--stop", type=int, help="frame to stop before")
-    conv.add_argument("--resample", type=float, metavar="FPS", help="resample to this frame rate (slerp)")
+    conv.add_argument("--resample", type=_positive, metavar="FPS", help="resample to this frame rate (slerp)")
     conv.add_argument("--mirror", action="store_true", help="mirror left/right")
     conv.set_defaults(func=_guard(_convert))
 

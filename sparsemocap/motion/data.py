@@ -76,6 +76,14 @@ def _config_root() -> tuple[Path | None, Path | None]:
     return (p if p.is_absolute() else path.parent / p), path
 
 
+def _check_folder(p: Path, source: str) -> None:
+    """Refuse a data root that is missing or is a file, naming the setting it came from."""
+    if p.is_dir():
+        return
+    what = "is not a folder" if p.exists() else "does not exist"
+    raise DataNotFoundError(f"data folder {p} (from {source}) {what}")
+
+
 def data_root(explicit=None) -> Path:
     """The folder holding the motion data (see the module docstring for the precedence).
 
@@ -86,19 +94,16 @@ def data_root(explicit=None) -> Path:
     """
     if explicit:
         p = Path(explicit).expanduser()
-        if not p.is_dir():
-            raise DataNotFoundError(f"data folder {p} (from --data) does not exist")
+        _check_folder(p, "--data")
         return p
     env = os.environ.get(ENV_VAR)
     if env:
         p = Path(env).expanduser()
-        if not p.is_dir():
-            raise DataNotFoundError(f"data folder {p} (from ${ENV_VAR}) does not exist")
+        _check_folder(p, f"${ENV_VAR}")
         return p
     cfg, cfg_path = _config_root()
     if cfg is not None:
-        if not cfg.is_dir():
-            raise DataNotFoundError(f"data folder {cfg} (from data_root in {cfg_path}) does not exist")
+        _check_folder(cfg, f"data_root in {cfg_path}")
         return cfg
     shared = _CHECKOUT.parent / "shared" / "data"
     if shared.is_dir():
@@ -111,12 +116,29 @@ def data_root(explicit=None) -> Path:
         f"looked in {shared} and {cache}. Download trials with 'sparsemocap data fetch 02_01'.")
 
 
-def trial_paths(trial: str, root) -> list[Path]:
-    """Where trial ``'02_01'`` would be under ``root``: the AMC, then the BVH."""
+def looks_like_path(text: str) -> bool:
+    """Whether ``text`` names a file rather than a trial id (a folder separator or a motion suffix)."""
+    return "/" in text or os.sep in text or text.lower().endswith((".amc", ".bvh", ".asf"))
+
+
+def _subject(trial: str) -> str:
+    """The subject of trial id ``'02_01'``; a string that is no trial id is refused by what it looks like."""
+    trial = str(trial)
     m = _TRIAL.match(trial)
-    if not m:
-        raise ValueError(f"trial id must look like '02_01' (subject_trial), got {trial!r}")
-    subject = m.group(1)
+    if m:
+        return m.group(1)
+    if looks_like_path(trial):  # a file path in a config or on the command line: say the file is missing
+        raise DataNotFoundError(f"no such file: {trial}")
+    raise ValueError(f"trial id must look like '02_01' (subject_trial), got {trial!r}")
+
+
+def trial_paths(trial: str, root) -> list[Path]:
+    """Where trial ``'02_01'`` would be under ``root``: the AMC, then the BVH.
+
+    Raises :class:`DataNotFoundError` ("no such file") for a string that looks like a
+    path, ValueError for anything else that is not a trial id.
+    """
+    subject = _subject(trial)
     root = Path(root)
     return [root / "cmu" / subject / f"{trial}.amc", root / "cmu_bvh" / subject / f"{trial}.bvh"]
 
@@ -126,6 +148,7 @@ def find_trial(trial: str, root=None) -> Path:
 
     Looks in ``data_root(root)``, then in the fetch cache.
     """
+    _subject(trial)  # a missing file is reported as such before any data root is looked for
     roots = [data_root(root)]
     if root is None and cache_root() not in roots:
         roots.append(cache_root())
@@ -171,6 +194,19 @@ def _print_progress(name, done, total):
     sys.stderr.flush()
 
 
+def _make_folder(folder: Path, dest: Path) -> None:
+    """Create ``folder`` under the download folder ``dest``; a file in the way is a :class:`FetchError` naming it."""
+    for p in (folder, *folder.parents):
+        if p.exists() and not p.is_dir():
+            raise FetchError(f"cannot download into {dest}: {p} is a file, not a folder")
+        if p == dest:
+            break
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise FetchError(f"cannot download into {dest}: cannot create {folder} ({exc.strerror or exc})") from None
+
+
 def fetch_trials(trials, dest=None, base_url: str = CMU_BASE_URL, timeout: float = 5.0,
                  progress=_print_progress) -> list[Path]:
     """Download CMU trials (AMC plus the subject's ASF) into ``dest`` (default the user cache).
@@ -189,7 +225,7 @@ def fetch_trials(trials, dest=None, base_url: str = CMU_BASE_URL, timeout: float
             raise ValueError(f"trial id must look like '02_01' (subject_trial), got {trial!r}")
         subject = m.group(1)
         folder = dest / "cmu" / subject
-        folder.mkdir(parents=True, exist_ok=True)
+        _make_folder(folder, dest)
         for fname in (f"{subject}.asf", f"{trial}.amc"):
             target = folder / fname
             if target.exists():

@@ -13,8 +13,24 @@ _TRIAL = re.compile(r"^\d+_\d+$")
 DEFAULT_FPS = 120.0
 
 
+class SkeletonNotFoundError(FileNotFoundError):
+    """An AMC without its ASF; the advice names how to give one (``asf=...`` or a CLI's ``--asf``)."""
+
+    def __init__(self, amc_path, expected: str, found=(), option: str = "asf=..."):
+        self.amc_path, self.expected, self.found, self.option = Path(amc_path), expected, tuple(found), option
+        found_text = f" (found {', '.join(found)})" if found else ""
+        super().__init__(f"no skeleton for {amc_path}: expected {expected} beside it{found_text}; pass {option}")
+
+    def with_option(self, option: str) -> "SkeletonNotFoundError":
+        """The same error advising ``option`` (``--asf`` where a command line is the caller)."""
+        return SkeletonNotFoundError(self.amc_path, self.expected, self.found, option)
+
+
 def find_asf(amc_path) -> Path:
-    """The ASF beside an AMC: ``<subject>.asf`` for ``<subject>_<trial>.amc``, else the only ASF there."""
+    """The ASF beside an AMC: ``<subject>.asf`` for ``<subject>_<trial>.amc``, else the only ASF there.
+
+    Raises :class:`SkeletonNotFoundError` (a FileNotFoundError) when there is none or several.
+    """
     amc_path = Path(amc_path)
     subject = amc_path.stem.split("_")[0]
     cand = amc_path.with_name(f"{subject}.asf")
@@ -23,8 +39,7 @@ def find_asf(amc_path) -> Path:
     others = sorted(amc_path.parent.glob("*.asf")) + sorted(amc_path.parent.glob("*.ASF"))
     if len(others) == 1:
         return others[0]
-    raise FileNotFoundError(f"no skeleton for {amc_path}: expected {cand.name} beside it"
-                            + (f" (found {', '.join(p.name for p in others)}; pass asf=...)" if others else "; pass asf=... / --asf"))
+    raise SkeletonNotFoundError(amc_path, cand.name, [p.name for p in others])
 
 
 def index_fps(amc_path) -> float | None:
@@ -72,11 +87,29 @@ def load_motion(path, asf=None, *, fps: float | None = None, unit: float | None 
     if not p.exists():
         raise FileNotFoundError(f"no motion file {p}")
     suffix = p.suffix.lower()
+    if suffix not in (".amc", ".bvh"):
+        raise MotionFormatError(p, None, f"unknown motion file type {p.suffix!r}: expected .amc or .bvh")
     if suffix == ".amc":
-        skel = read_asf(find_asf(p) if asf is None else asf, length_unit=unit)
+        asf = find_asf(p) if asf is None else asf
+        skel = _read(read_asf, asf, "skeleton (.asf)", length_unit=unit)
         if fps is None:
             fps = index_fps(p) or DEFAULT_FPS
-        return read_amc(p, skel, fps=fps)
-    if suffix == ".bvh":
-        return read_bvh(p, unit=unit)
-    raise MotionFormatError(p, None, f"unknown motion file type {p.suffix!r}: expected .amc or .bvh")
+        return _read(read_amc, p, "motion (.amc)", skel, fps=fps)
+    return _read(read_bvh, p, "motion (.bvh)", unit=unit)
+
+
+def _read(reader, path, what: str, *args, **kwargs):
+    """``reader(path, ...)`` with a folder or an unreadable file reported as a bad input naming ``path``.
+
+    The readers open the file themselves; an OSError there (a folder named ``x.bvh``,
+    no permission) would otherwise escape every CLI's error handling as a traceback.
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise MotionFormatError(p, None, f"is a folder, not a {what} file")
+    if not p.exists():
+        raise FileNotFoundError(f"no {what} file {p}")
+    try:
+        return reader(p, *args, **kwargs)
+    except OSError as exc:
+        raise MotionFormatError(p, None, f"cannot read the {what} file: {exc.strerror or exc}") from None

@@ -22,6 +22,17 @@ import numpy as np
 from . import quat
 
 
+#: Longest file content quoted in an error message (a binary file's "line" can be kilobytes).
+QUOTE_LIMIT = 60
+
+
+def quoted(text, limit: int = QUOTE_LIMIT) -> str:
+    """``repr`` of file content for an error message, cut to about ``limit`` characters."""
+    if not isinstance(text, str) or len(text) <= limit:
+        return repr(text)
+    return f"{text[:limit]!r}... ({len(text)} characters)"
+
+
 class MotionFormatError(ValueError):
     """A motion or skeleton file does not follow its format.
 

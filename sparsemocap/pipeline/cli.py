@@ -1,20 +1,23 @@
 """The ``demo`` verb: train (or reuse) the models, run ``compare.yaml`` on a held-out trial, write MP4 + PNG
 (and show the window where there is a display).
 
-``sparsemocap demo [--out DIR] [--trial ID] [--train ID ...]``
+``sparsemocap demo [--out DIR] [--trial ID] [--train ID ...] [--retrain]``
 
 Training is ``sparsemocap train config/train.yaml`` with the given trials and seed
-(cached); the test trial's virtual remotes use ``seed + 1``.
+(cached, :func:`sparsemocap.pipeline.training.train_methods_file`); the test
+trial's virtual remotes use ``seed + 1``.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import queue
 import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import uuid
 from pathlib import Path
@@ -33,25 +36,52 @@ def register(subparsers) -> None:
     p.add_argument("--trial", default="02_02", metavar="ID", help="held-out test trial (default 02_02, walking)")
     p.add_argument("--train", nargs="+", default=["02_01"], metavar="ID",
                    help="training trials (default 02_01; never the test trial)")
-    p.add_argument("--seed", type=int, default=1, help="training device seed (the test uses seed+1)")
+    p.add_argument("--seed", type=_seed, default=1, help="training device seed (default 1; the test uses seed+1)")
     p.add_argument("--cache", default=None, metavar="DIR", help="model cache (default ~/.cache/sparsemocap/models)")
-    p.add_argument("--timeout", type=float, default=600.0, metavar="S", help="give up after S seconds (default 600)")
+    p.add_argument("--retrain", action="store_true", help="train again even if the cache holds these models")
+    p.add_argument("--timeout", type=float, default=600.0, metavar="S",
+                   help="give up on the live graph after S seconds (default 600)")
     p.set_defaults(func=_main)
+
+
+def _seed(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {text}")
+    return value
+
+
+def _error(msg: str) -> int:
+    print(f"sparsemocap demo: error: {msg}", file=sys.stderr)
+    return 2
 
 
 def _main(args) -> int:
     if args.trial in args.train:
-        print(f"sparsemocap demo: error: the test trial {args.trial} is also a training trial; "
-              f"choose a held-out one", file=sys.stderr)
-        return 2
+        return _error(f"the test trial {args.trial} is also a training trial; choose a held-out one")
+    from sparsemocap.motion.data import find_trial
     from sparsemocap.resources import OutputError, prepare_output
 
-    try:
+    try:  # every trial located before any training: a missing one is a one-line error, not a late traceback
+        for trial in (*args.train, args.trial):
+            find_trial(trial)
         out = prepare_output(args.out, directory=True)
-    except OutputError as e:
-        print(f"sparsemocap demo: error: {e}", file=sys.stderr)
-        return 2
-    return run_demo(out, args.trial, tuple(args.train), args.seed, args.cache, args.timeout)
+    except (OSError, ValueError) as e:  # DataNotFoundError, a malformed trial id, OutputError
+        return _error(str(e))
+    return run_demo(out, args.trial, tuple(args.train), args.seed, args.cache, args.timeout, args.retrain)
+
+
+def _lines(stream) -> queue.Queue:
+    """The lines of ``stream`` as they come, on a queue (None at EOF): a reader that never blocks the caller."""
+    q: queue.Queue = queue.Queue()
+
+    def pump():
+        for line in stream:
+            q.put(line)
+        q.put(None)
+
+    threading.Thread(target=pump, daemon=True).start()
+    return q
 
 
 def _scene_yaw(trial: str) -> tuple[float, float]:
@@ -65,7 +95,7 @@ def _scene_yaw(trial: str) -> tuple[float, float]:
 
 
 def run_demo(out: Path, trial: str = "02_02", train=("02_01",), seed: int = 1, cache=None,
-             timeout: float = 600.0) -> int:
+             timeout: float = 600.0, retrain: bool = False) -> int:
     """Train/reuse, launch ``compare.yaml`` on its own private graph, wait for the visualiser, print the outputs."""
     from sparsemocap.pipeline.training import train_methods_file
     from sparsemocap.resources import find_resource
@@ -73,7 +103,7 @@ def run_demo(out: Path, trial: str = "02_02", train=("02_01",), seed: int = 1, c
     t_start = time.monotonic()
     out = Path(out).resolve()
     out.mkdir(parents=True, exist_ok=True)
-    methods = train_methods_file(train, seed=seed, cache=Path(cache) if cache else None)
+    methods = train_methods_file(train, seed=seed, cache=Path(cache) if cache else None, retrain=retrain)
     yaw, length_s = _scene_yaw(trial)
     mp4, png = out / "compare.mp4", out / "compare.png"
     for f in (mp4, png):
@@ -91,18 +121,24 @@ def run_demo(out: Path, trial: str = "02_02", train=("02_01",), seed: int = 1, c
     with open(log_path, "w") as log:
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
                                 start_new_session=True)
-        done = False
+        done = timed_out = False
+        lines = _lines(proc.stdout)
         try:
             deadline = time.monotonic() + timeout
-            for line in proc.stdout:
+            while True:  # the deadline holds even when the graph falls silent
+                try:
+                    line = lines.get(timeout=max(0.0, deadline - time.monotonic()))
+                except queue.Empty:
+                    timed_out = True
+                    break
+                if line is None:
+                    break
                 log.write(line)
                 if "[visualiser]" in line and ("wrote" in line or "rendered" in line or "first frame" in line
                                                or "Error" in line):
                     print("  " + line.rstrip(), file=sys.stderr, flush=True)
                 if "'visualiser' exited" in line:
                     done = True
-                    break
-                if time.monotonic() > deadline:
                     break
         finally:
             if proc.poll() is None:
@@ -112,12 +148,16 @@ def run_demo(out: Path, trial: str = "02_02", train=("02_01",), seed: int = 1, c
                 except subprocess.TimeoutExpired:
                     os.killpg(proc.pid, signal.SIGKILL)
                     proc.wait()
-            for line in proc.stdout or []:
-                log.write(line)
+            try:  # what the graph wrote while stopping (a few seconds at most: a stray child may hold the pipe)
+                while (line := lines.get(timeout=5.0)) is not None:
+                    log.write(line)
+            except queue.Empty:
+                pass
     ok = done and mp4.exists() and png.exists()
     took = time.monotonic() - t_start
     if not ok:
-        print(f"sparsemocap demo: error: the graph did not produce {mp4.name} and {png.name} "
+        why = f" within --timeout {timeout:g} s" if timed_out else ""
+        print(f"sparsemocap demo: error: the graph did not produce {mp4.name} and {png.name}{why} "
               f"(see {log_path})", file=sys.stderr)
         return 1
     print(f"demo done in {took:.0f} s: truth (blue), ours (red), KNN (purple), PCA (orange), LDA (pink), "

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["load_trial", "hold_after", "device_samples", "truth_frames", "SiteSamples", "merged_order"]
+__all__ = ["load_trial", "load_trial_parameter", "hold_after", "device_samples", "truth_frames", "SiteSamples", "merged_order"]
 
 
 @dataclass
@@ -40,6 +40,18 @@ def load_trial(trial: str, data_root=None, frames: tuple[int, int] | None = None
     if frames is not None:
         m = m.cut(int(frames[0]), min(int(frames[1]), m.n_frames))
     return m
+
+
+def load_trial_parameter(node, trial: str, name: str = "trial"):
+    """:func:`load_trial` for a node's parameter ``name``: a trial that is missing or unreadable stops the
+    node's start-up with one line naming it (a configuration error, exit 78, which the launcher does not
+    respawn) instead of a traceback."""
+    from sparsemocap.graph.params import ParameterError
+
+    try:
+        return load_trial(trial)
+    except (OSError, ValueError) as exc:  # DataNotFoundError, a malformed file or trial id
+        raise ParameterError(f"node '{node.get_fully_qualified_name()}': parameter '{name}': {exc}") from None
 
 
 def hold_after(motion, seconds: float | None, total_s: float | None = None):

@@ -15,6 +15,14 @@ the graph" go through this module, so the two agree by construction:
   declared *missing*: frames go on with that site's last sample held and the
   frame says which sites are missing (the caller reports it). The alignment
   itself never shifts: frame times stay on the one clock.
+- A sample that cannot be on the clock is refused, counted per site and reason
+  (``rejected``), and never reaches the windows: non-finite values; a stamp
+  not after the site's previous one; a stamp more than ``max_jump_s`` after
+  the newest stamp of every site (one bad clock must not make the aligner
+  fill years of frames). If a site keeps sending stamps off the timeline,
+  backwards or ahead, for ``resync_after`` samples in a row, its clock really
+  moved (a log replayed again, a device restarted): the aligner starts again
+  on the new timeline (``resyncs`` counts it).
 - :class:`WindowStream` low-passes each frame with the dataset's causal filter
   (:class:`~sparsemocap.sensors.dataset.StreamingLowPass`, exactly
   :func:`~sparsemocap.sensors.dataset.condition`) and cuts windows of D frames
@@ -33,7 +41,7 @@ import numpy as np
 
 from sparsemocap.sensors.dataset import DEFAULT_CUTOFF_HZ, StreamingLowPass, condition
 
-__all__ = ["SiteAligner", "AlignedFrames", "WindowStream", "Window", "frames_from_samples", "frame_clock"]
+__all__ = ["SiteAligner", "StampGuard", "AlignedFrames", "WindowStream", "Window", "frames_from_samples", "frame_clock"]
 
 NS = 1_000_000_000
 
@@ -46,6 +54,39 @@ def frame_clock(origin_ns: int, first: int, n: int, rate: float) -> tuple[np.nda
     k = np.arange(first, first + n, dtype=float)
     t = k / rate
     return t, origin_ns + np.round(t * NS).astype(np.int64)
+
+
+class StampGuard:
+    """Tells stamps off a stream's timeline from a clock that really moved (module notes).
+
+    A stamp more than ``max_jump_s`` after ``newest_ns`` (the newest stamp of the
+    stream, or of every stream it is aligned with) is a jump ahead; one before
+    ``previous_ns`` went back. Either is refused until ``resync_after`` such
+    stamps come in a row: then the clock moved for good, and the caller starts
+    again on the new timeline.
+    """
+
+    def __init__(self, max_jump_s: float = 5.0, resync_after: int = 30):
+        if not max_jump_s > 0:
+            raise ValueError(f"The 'max_jump_s' parameter must be > 0. Got {max_jump_s!r} instead.")
+        if not (isinstance(resync_after, int) and resync_after >= 1):
+            raise ValueError(f"The 'resync_after' parameter must be an int >= 1. Got {resync_after!r} instead.")
+        self.max_jump_ns = max_jump_s * NS
+        self.resync_after = resync_after
+        self.off = 0  # off-timeline stamps in a row
+
+    def check(self, stamp_ns: int, newest_ns: int | None, previous_ns: int | None = None) -> str | None:
+        """None (on the timeline), ``"jump ahead"``, ``"not after the previous stamp"`` or ``"resync"``."""
+        ahead = newest_ns is not None and stamp_ns - newest_ns > self.max_jump_ns
+        back = previous_ns is not None and stamp_ns < previous_ns
+        if not (ahead or back):
+            self.off = 0
+            return None
+        self.off += 1
+        if self.off < self.resync_after:
+            return "jump ahead" if ahead else "not after the previous stamp"
+        self.off = 0
+        return "resync"
 
 
 @dataclass
@@ -82,6 +123,11 @@ class SiteAligner:
     late_s : float, default=0.25
         A site whose newest sample is this many seconds of sensor time behind the
         newest stamp of any other site is declared missing.
+    max_jump_s : float, default=5.0
+        A stamp this far after the newest stamp of every site is refused as off the timeline.
+    resync_after : int, default=30
+        Consecutive off-timeline samples of one site (earlier than its previous
+        stamp, or a jump) after which the aligner restarts on their timeline.
 
     Attributes
     ----------
@@ -92,10 +138,19 @@ class SiteAligner:
     missing : set of str
         Sites currently declared missing.
     dropped : dict of str to int
-        Per site, samples refused because their stamp was not after the site's previous one.
+        Per site, samples refused for any reason (the sum over ``rejected``).
+    rejected : dict of str to dict of str to int
+        Per site and reason (``REJECT_REASONS``), samples refused.
+    last_rejection : tuple of (str, str) or None
+        (site, reason) of the latest refused sample (None once a sample is taken), for the caller's log.
+    resyncs : int
+        How many times the aligner restarted on a moved clock.
     """
 
-    def __init__(self, sites, rate: float = 60.0, late_s: float = 0.25):
+    REJECT_REASONS = ("non-finite", "not after the previous stamp", "jump ahead")
+
+    def __init__(self, sites, rate: float = 60.0, late_s: float = 0.25, max_jump_s: float = 5.0,
+                 resync_after: int = 30):
         self.sites = tuple(sites)
         if not self.sites or len(set(self.sites)) != len(self.sites):
             raise ValueError(f"sites must be distinct names, at least one; got {list(sites)}")
@@ -103,9 +158,17 @@ class SiteAligner:
             raise ValueError(f"The 'rate' parameter of SiteAligner must be > 0. Got {rate!r} instead.")
         if not late_s > 0:
             raise ValueError(f"The 'late_s' parameter of SiteAligner must be > 0. Got {late_s!r} instead.")
+        if not max_jump_s > late_s:
+            raise ValueError(f"The 'max_jump_s' parameter of SiteAligner must be > late_s ({late_s!r}). "
+                             f"Got {max_jump_s!r} instead.")
+        self._guards = {s: StampGuard(max_jump_s, resync_after) for s in self.sites}
         self.rate = float(rate)
         self.late_s = float(late_s)
+        self.max_jump_s = float(max_jump_s)
+        self.resync_after = resync_after
         self._index = {s: i for i, s in enumerate(self.sites)}
+        self.resyncs = 0
+        self.rejected = {s: dict.fromkeys(self.REJECT_REASONS, 0) for s in self.sites}
         self.reset()
 
     def reset(self) -> None:
@@ -115,7 +178,11 @@ class SiteAligner:
         self.origin_ns: int | None = None
         self.next_frame = 0
         self.missing: set[str] = set()
-        self.dropped = {s: 0 for s in self.sites}
+        self.last_rejection: tuple[str, str] | None = None
+
+    @property
+    def dropped(self) -> dict[str, int]:
+        return {s: sum(r.values()) for s, r in self.rejected.items()}
 
     def first_ns(self, site: str) -> int | None:
         """Stamp of the first sample of ``site`` (None before it has spoken)."""
@@ -131,17 +198,33 @@ class SiteAligner:
             raise KeyError(f"unknown site {site!r}; expected one of {list(self.sites)}")
         ts = self._t[site]
         stamp_ns = int(stamp_ns)
-        if ts and stamp_ns <= ts[-1]:
-            self.dropped[site] += 1
-            return None
+        value = np.concatenate([np.asarray(accel, float).ravel(), np.asarray(gyro, float).ravel()])
+        if value.shape != (6,) or not np.isfinite(value).all():
+            return self._reject(site, "non-finite")
+        newest = max((t[-1] for t in self._t.values() if t), default=None)
+        verdict = self._guards[site].check(stamp_ns, newest, ts[-1] if ts else None)
+        if verdict == "resync":  # the clock moved for good: start again on the new timeline with this sample
+            self.reset()
+            self.resyncs += 1
+            ts = self._t[site]
+        elif verdict is not None:
+            return self._reject(site, verdict)
+        elif ts and stamp_ns == ts[-1]:
+            return self._reject(site, "not after the previous stamp")
+        self.last_rejection = None
         ts.append(stamp_ns)
-        self._v[site].append(np.concatenate([np.asarray(accel, float), np.asarray(gyro, float)]))
+        self._v[site].append(value)
         self._first.setdefault(site, stamp_ns)
         if self.origin_ns is None:
             if len(self._first) < len(self.sites):
                 return None
             self.origin_ns = max(self._first.values())
         return self._emit()
+
+    def _reject(self, site: str, reason: str) -> None:
+        self.rejected[site][reason] += 1
+        self.last_rejection = (site, reason)
+        return None
 
     def _ready_until_ns(self) -> tuple[int, set[str]]:
         """Latest frame time every live site covers, and the sites now missing."""

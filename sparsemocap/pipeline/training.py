@@ -1,8 +1,9 @@
 """Train (or reuse from a cache) the models the live graph loads: ours and the four baselines.
 
-Until the ``train`` verb lands this is the demo's and the tests' way to get
-artifacts; it uses only the public library (``synth_dataset`` for the
-training takes, the estimators of :mod:`sparsemocap.model`, ``save_model``).
+:func:`train_methods_file` is ``sparsemocap train`` behind a cache (the demo's
+model); :func:`train_models` writes one artifact per method from the public
+library alone (``synth_dataset``, the estimators of :mod:`sparsemocap.model`,
+``save_model``), which the live-graph tests and benchmarks load one by one.
 Artifacts are cached by a hash of everything that determines them.
 """
 
@@ -83,13 +84,28 @@ def train_models(trials=("02_01",), *, seed: int = 1, methods=tuple(METHODS), mo
     return paths
 
 
+def _inputs(trials) -> dict:
+    """What else a trained model depends on: each trial's file (path, size, time) and the sensor model's text."""
+    from sparsemocap.motion.data import find_trial
+    from sparsemocap.resources import find_resource
+
+    files = {}
+    for t in trials:
+        p = find_trial(t).resolve()
+        st = p.stat()
+        files[t] = [str(p), st.st_size, st.st_mtime_ns]
+    return {"trial_files": files, "sensors": find_resource("config", "sensors.yaml").read_text()}
+
+
 def train_methods_file(trials=("02_01",), *, seed: int = 1, config=None, cache: Path | None = None,
-                       log=None) -> Path:
+                       log=None, retrain: bool = False) -> Path:
     """One methods file as ``sparsemocap train CONFIG -o FILE`` writes it (ours + the four baselines), cached.
 
     ``config`` defaults to the project's ``config/train.yaml``; its ``trials`` and
     ``seed`` are replaced by the arguments. The cache key covers the config file's
-    text, the trials, the seed and the library version.
+    text, the trials and the files they were read from (another data root is
+    another key), the sensor model (``config/sensors.yaml``), the seed and the
+    library version; code edited in place is not in it: ``retrain`` trains anew.
     """
     from sparsemocap import __version__
     from sparsemocap.eval.cli import train_models as fit_methods
@@ -102,10 +118,10 @@ def train_methods_file(trials=("02_01",), *, seed: int = 1, config=None, cache: 
     text = config.read_text()
     from sparsemocap.model.artifact import VERSION
 
-    key = hashlib.sha256(json.dumps({"config": text, "trials": list(trials), "seed": seed,
+    key = hashlib.sha256(json.dumps({"config": text, "trials": list(trials), "seed": seed, **_inputs(trials),
                                      "version": __version__, "format": VERSION}).encode()).hexdigest()[:16]
     path = Path(cache or default_cache()) / f"methods-{key}.smc"
-    if path.exists():
+    if path.exists() and not retrain:
         log(f"reusing trained models {path}")
         return path
     cfg = load_train_config(config)

@@ -185,9 +185,13 @@ def _register_dataset(subparsers) -> None:
                                                 "(the thesis §3.1 state machine, virtual Wii Remotes)")
     c.add_argument("trial", metavar="TRIAL", help="trial id (02_07) or motion file")
     c.add_argument("-o", "--output", required=True, help="output dataset file (.npz)")
-    c.add_argument("--seed", type=int, default=0, help="seed of the user's lags/tempos and of the remotes")
+    c.add_argument("--seed", type=int, default=0,
+                   help="seed of the simulated user's lags/tempos and of the remotes (default 0)")
     c.add_argument("--segment", type=float, default=1.0, help="segment boundary spacing, s (default 1)")
-    c.add_argument("--warp", choices=["activity", "buttons", "none"], default="activity")
+    c.add_argument("--warp", choices=["activity", "buttons", "none"], default="activity",
+                   help="how each recording is mapped onto its segment: activity = trim the still ends, then "
+                        "stretch linearly; buttons = stretch press to press (the thesis as written); "
+                        "none = real time, no warping (a baseline) (default activity)")
     c.add_argument("--rate", type=float, default=60.0, help="model frame rate, Hz (default 60)")
     c.add_argument("--frames", type=_parse_frames, help="only source frames START:STOP")
     c.add_argument("--category", help="category (default: the thesis category, else 'unknown')")
@@ -195,7 +199,8 @@ def _register_dataset(subparsers) -> None:
     c.set_defaults(func=_cmd_simulate_collect)
 
     i = sub.add_parser("info", help="describe training dataset files")
-    i.add_argument("files", nargs="+", metavar="FILE")
+    i.add_argument("files", nargs="+", metavar="FILE",
+                   help="dataset files (.npz) written by 'dataset synth' or 'dataset simulate-collect'")
     i.set_defaults(func=_cmd_info)
 
 

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import shlex
 import logging
 import os
 from dataclasses import dataclass, field
@@ -68,6 +69,24 @@ _ARRAY_FIELDS = {"rotations": 4, "root_translation": 3, "accel": 3, "gyro": 3}
 
 class DatasetError(ValueError):
     """A dataset file or take is malformed, of another version, or inconsistent."""
+
+
+#: Leading bytes of a zip archive (an ``.npz``) and of a single ``.npy`` array.
+_ZIP_MAGIC = (b"PK\x03\x04", b"PK\x05\x06")
+_NPY_MAGIC = b"\x93NUMPY"
+
+
+def _check_npz_magic(path: Path) -> None:
+    """Refuse a file that is neither an ``.npz`` nor an ``.npy`` before ``np.load`` sees it.
+
+    ``np.load`` takes any other file for a pickle and answers with advice to pass
+    ``allow_pickle``, which is wrong for a dataset: it is simply not a dataset file.
+    """
+    with open(path, "rb") as f:
+        head = f.read(6)
+    if not head.startswith(_ZIP_MAGIC) and head != _NPY_MAGIC:
+        what = "it is empty" if not head else f"it is not a zip archive (starts with {head!r})"
+        raise DatasetError(f"{path}: not a sparsemocap dataset file (.npz): {what}")
 
 
 # --------------------------------------------------------------------------- signal path
@@ -436,9 +455,14 @@ class TrainingDataset:
         """Read a file written by :meth:`save`; refuses other formats and versions with a reason."""
         path = Path(path)
         try:
+            _check_npz_magic(path)
             npz = np.load(path, allow_pickle=False)
         except FileNotFoundError:
             raise DatasetError(f"{path}: no such dataset file") from None
+        except IsADirectoryError:
+            raise DatasetError(f"{path}: is a folder, not a sparsemocap dataset (.npz) file") from None
+        except DatasetError:
+            raise
         except Exception as exc:  # a damaged archive fails in many ways (zip, zlib, npy header parsing)
             raise DatasetError(f"{path}: not a sparsemocap dataset (.npz) file: {type(exc).__name__}: {exc}") from None
         if not isinstance(npz, np.lib.npyio.NpzFile):
@@ -636,15 +660,22 @@ def device_path(ideal, site: str, device, *, rest=None, noise_seed: int | None =
 GLITCH_ACCEL = 20 * 9.80665
 
 
-def _glitch_warnings(ideal, fps: float, first_frame: int) -> list[str]:
-    """Say where the ideal signals are implausible (mocap glitches such as a BVH's reference-pose frames)."""
+def _glitch_warnings(ideal, fps: float, first_frame: int, trial: str = "TRIAL") -> list[str]:
+    """Say where the ideal signals are implausible (mocap glitches such as a BVH's reference-pose frames).
+
+    The advice names ``motion convert --start/--stop``, which every caller can use
+    (``reconstruct`` has no frame option, and train's ``frames:`` keeps the first N).
+    """
     bad = np.linalg.norm(ideal.accel, axis=-1).max(axis=1) > GLITCH_ACCEL
     if not np.any(bad):
         return []
     idx = np.nonzero(bad)[0]
+    lo, hi = first_frame + idx[0], first_frame + idx[-1]
+    # A glitch in the first half is cut off the start, one in the second half off the end.
+    cut = f"--start {hi + 1}" if idx[0] < len(bad) / 2 else f"--stop {lo}"
     return [f"ideal acceleration above {GLITCH_ACCEL / 9.80665:g} g at {len(idx)} source frame(s) "
-            f"{first_frame + idx[0]}-{first_frame + idx[-1]} (a glitch in the mocap?); "
-            f"consider --frames to skip them"]
+            f"{lo}-{hi} (a glitch in the mocap?); to leave them out, cut the motion first, e.g. "
+            f"`sparsemocap motion convert {shlex.quote(trial)} {cut} -o cut.bvh`, and use cut.bvh"]
 
 
 def synth_take(
@@ -696,7 +727,7 @@ def synth_take(
         motion = motion.mirror()
     # At the mocap rate: the device interpolates it at its own sample times.
     ideal = synthesize(motion, sites, **dict(trajectory_filter or {}))
-    warnings = _glitch_warnings(ideal, motion.fps, source_frames[0])
+    warnings = _glitch_warnings(ideal, motion.fps, source_frames[0], str(trial))
     for w in warnings:
         log.warning("%s: %s", name, w)
     model = motion.resample(rate)

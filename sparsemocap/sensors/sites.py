@@ -117,17 +117,40 @@ DEFAULT_SITES: tuple[SensorSite, ...] = tuple(
 
 
 def sites_from_config(entries) -> tuple[SensorSite, ...]:
-    """Sites from config entries ``{name, bone, mounting?, offset?}`` (see config/sensors.yaml)."""
-    out = []
-    for k, e in enumerate(entries):
-        unknown = set(e) - {"name", "bone", "mounting", "offset"}
-        if unknown or "name" not in e or "bone" not in e:
-            raise ValueError(f"sensors.sites[{k}]: expected keys name, bone, mounting?, offset?; got {sorted(e)}")
-        mount = e.get("mounting", "along+up")
-        out.append(SensorSite(e["name"], e["bone"] if isinstance(e["bone"], str) else dict(e["bone"]),
-                              mount if isinstance(mount, str) else tuple(float(v) for v in mount),
-                              None if e.get("offset") is None else tuple(float(v) for v in e["offset"])))
-    return tuple(out)
+    """Sites from config entries: site names or mappings ``{name, bone, mounting?, offset?}``.
+
+    A name (``left_wrist``) is one of :data:`DEFAULT_SITES`, as ``dataset synth --sites``
+    takes them, so ``sites: [left_wrist, right_ankle]`` picks two of the defaults; a
+    mapping defines a site in full (see config/sensors.yaml). Errors name the entry.
+    """
+    if isinstance(entries, (str, Mapping)) or not hasattr(entries, "__iter__"):
+        # A bare string would otherwise be iterated character by character.
+        raise ValueError(f"sensors.sites: expected a list of site names or {{name, bone, ...}} mappings, "
+                         f"got {entries!r}")
+    return tuple(_site_from_entry(e, f"sensors.sites[{k}]") for k, e in enumerate(entries))
+
+
+def _site_from_entry(e, where: str) -> SensorSite:
+    """One config entry (a default site's name or a full mapping) as a :class:`SensorSite`."""
+    if isinstance(e, str):
+        by_name = {s.name: s for s in DEFAULT_SITES}
+        if e not in by_name:
+            raise ValueError(f"{where}: unknown site {e!r}; known: {', '.join(by_name)} "
+                             "(or give a mapping {name, bone, mounting?, offset?})")
+        return by_name[e]
+    if not isinstance(e, Mapping):
+        raise ValueError(f"{where}: expected a site name or a mapping {{name, bone, mounting?, offset?}}, got {e!r}")
+    unknown = set(e) - {"name", "bone", "mounting", "offset"}
+    if unknown or "name" not in e or "bone" not in e:
+        raise ValueError(f"{where}: expected keys name, bone, mounting?, offset?; got {sorted(e)}")
+    mount = e.get("mounting", "along+up")
+    try:
+        return SensorSite(e["name"], e["bone"] if isinstance(e["bone"], str) else dict(e["bone"]),
+                          mount if isinstance(mount, str) else tuple(float(v) for v in mount),
+                          None if e.get("offset") is None else tuple(float(v) for v in e["offset"]))
+    except (TypeError, ValueError) as exc:  # e.g. `offset: 5` or a bone that is a list
+        raise ValueError(f"{where} ({e.get('name')!r}): bone must be a name or {{kind: name}}, mounting a "
+                         f"quaternion or 'along+up'/'along+forward', offset 3 numbers ({exc})") from None
 
 
 def site_trajectories(motion, sites=DEFAULT_SITES) -> tuple[np.ndarray, np.ndarray]:

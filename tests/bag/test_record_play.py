@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import selectors
 import signal
 import subprocess
 import sys
@@ -25,7 +24,7 @@ from sparsemocap.graph.daemon import daemon_command, is_running
 
 # tests/ is on sys.path (its conftest.py, pytest's rootdir layout), so tests/graph is the
 # namespace package `graph`: one copy of the graph test helpers.
-from graph.graph_helpers import graph_env, stop
+from graph.graph_helpers import graph_env, stop, wait_for_line
 
 Imu = get_message_class("sensor_msgs/Imu")
 Pose = get_message_class("sparsemocap_msgs/SkeletonPose")
@@ -59,23 +58,6 @@ def cli(graph, *argv):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def wait_for_line(proc, needle, timeout=20.0):
-    sel = selectors.DefaultSelector()
-    sel.register(proc.stdout, selectors.EVENT_READ)
-    deadline = time.monotonic() + timeout
-    seen = []
-    while time.monotonic() < deadline:
-        if sel.select(max(0.0, deadline - time.monotonic())):
-            line = proc.stdout.readline()
-            if not line:
-                break
-            seen.append(line)
-            if needle in line:
-                return line
-    proc.kill()
-    pytest.fail(f"{needle!r} not seen; stdout {''.join(seen)!r}; stderr {proc.stderr.read()!r}")
-
-
 def spin_until(node, cond, timeout=60.0):
     deadline = time.monotonic() + timeout
     while not cond():
@@ -103,7 +85,7 @@ def test_record_then_play_in_lockstep_gives_identical_bytes(graph, nodes, tmp_pa
     out = tmp_path / "run.mcap"
     rec = cli(graph, "record", "-o", str(out), "-a")
     try:
-        wait_for_line(rec, "recording to")
+        wait_for_line(rec, "recording to", timeout=20.0)
         talker = nodes("talker")
         pub_imu = talker.create_publisher(Imu, "/left_wrist/imu", 10)
         pub_pose = talker.create_publisher(Pose, "/pose", 10)
@@ -201,6 +183,26 @@ def test_play_refuses_unknown_topic(tmp_path, capsys):
     assert "topic(s) /nope not in" in err and "/imu" in err
 
 
+def test_play_takes_a_comma_separated_topic_list_as_one_argument(graph, nodes, tmp_path):
+    """playback.yaml passes its topics as one argument: "/a,/b" plays /a and /b, and nothing else."""
+    path = tmp_path / "three_topics.mcap"
+    with BagWriter(path) as bag:
+        for i in range(10):
+            for t in ("/a/imu", "/b/imu", "/pose_like"):
+                bag.write_message(t, imu(i), 10**9 + i * 1_000_000)
+    listener = nodes("listener")
+    got = []
+    for t in ("/a/imu", "/b/imu", "/pose_like"):
+        listener.create_subscription(Imu, t, lambda m, t=t: got.append(t), 1000)
+    player = cli(graph, "play", str(path), "--topics", "/a/imu,/b/imu", "--rate", "5")
+    try:
+        assert spin_until(listener, lambda: player.poll() is not None and len(got) >= 20)
+    finally:
+        code = stop(player)
+    assert code == 0, player.stderr.read()
+    assert sorted(got) == ["/a/imu"] * 10 + ["/b/imu"] * 10
+
+
 def test_info_and_recover_verbs(tmp_path, capsys):
     path = tmp_path / "s.mcap"
     with BagWriter(path, chunk_size=512) as bag:
@@ -254,7 +256,7 @@ def test_recorded_qos_is_offered_again_by_play(graph, nodes, tmp_path):
     out = tmp_path / "qos.mcap"
     rec = cli(graph, "record", "-o", str(out), "-a")
     try:
-        wait_for_line(rec, "recording to")
+        wait_for_line(rec, "recording to", timeout=20.0)
         talker = nodes("talker")
         status = talker.create_publisher(Imu, "/status", qos_profile_latched)
         sensor = talker.create_publisher(Imu, "/imu", QoSProfile(depth=5, reliability=BEST_EFFORT))

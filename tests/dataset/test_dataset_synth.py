@@ -145,7 +145,11 @@ def test_mocap_glitches_are_reported(shared_data, caplog):
     with caplog.at_level("WARNING", logger="sparsemocap.sensors.dataset"):
         ds = synth_dataset(["124_04"], seed=1, data_root=shared_data, frames=(0, 60))
     (warning,) = ds[0].provenance["warnings"]
-    assert "above 20 g" in warning and "--frames" in warning
+    assert "above 20 g" in warning and "source frame(s) 2-8" in warning
+    # The advice works everywhere (reconstruct has no --frames; train's frames: keeps the first N):
+    # cut the glitch off the start with motion convert, which has --start.
+    assert "`sparsemocap motion convert 124_04 --start 9 -o cut.bvh`" in warning
+    assert "--frames" not in warning
     assert "124_04" in caplog.text
 
 

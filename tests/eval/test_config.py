@@ -75,3 +75,17 @@ def test_shipped_configs_load():
                                                    "basketball free throw"}
     from sparsemocap.eval.config import default_config_path
     assert load_train_config(default_config_path("train.yaml"))["trials"] == ["02_01"]
+
+
+def test_trial_paths_are_relative_to_the_config_file_as_the_dataset_is(tmp_path, monkeypatch):
+    """A config's trial paths and dataset mean the same file whatever folder it is run from; ids stay ids."""
+    folder = tmp_path / "configs"
+    folder.mkdir()
+    f = folder / "train.yaml"
+    f.write_text('trials: ["../mocap/02/02_01.amc", "02_02", "/abs/09_06.amc"]\n'
+                 'categories: {"../mocap/02/02_01.amc": walking}\n')
+    monkeypatch.chdir(tmp_path / "configs")
+    cfg = load_train_config(f)
+    first = str(folder / "../mocap/02/02_01.amc")
+    assert cfg["trials"] == [first, "02_02", "/abs/09_06.amc"]
+    assert cfg["categories"][first] == "walking"

@@ -210,3 +210,21 @@ def test_eval_in_worker_processes_gives_the_same_tables(tmp_path, shared_data):
                         (out / "categories.csv").read_text())
     assert len(tables[1][0]) > 20 and {r["motion"] for r in tables[1][0]} >= {"walking", "running", "mixed: walking"}
     assert tables[2] == tables[1]
+
+
+def test_worker_progress_lines_count_from_the_parents_start(capsys):
+    """A worker's progress lines carry the time since the evaluation began, not since the worker began."""
+    import time
+
+    from sparsemocap.eval.protocol import _in_worker
+
+    started = time.monotonic() - 100.0  # an evaluation that began 100 s ago
+
+    def task(progress):
+        progress("validating")
+        return 7
+
+    assert _in_worker(task, 1, False, started) == 7
+    line = capsys.readouterr().err.strip()
+    elapsed = float(line.split("]")[0].strip("[ s"))
+    assert 100.0 <= elapsed < 160.0 and line.endswith("validating")

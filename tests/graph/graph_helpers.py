@@ -81,7 +81,10 @@ def spin_until(nodes, cond, timeout: float = 10.0) -> bool:
 
 
 def wait_for_line(proc: subprocess.Popen, needle: str, timeout: float = 15.0) -> str:
-    """Read ``proc.stdout`` until a line containing ``needle`` (fails the test on timeout or EOF)."""
+    """Read ``proc.stdout`` until a line containing ``needle``.
+
+    On timeout or EOF the process is killed and the test fails with what it wrote on stdout and stderr.
+    """
     import selectors
 
     sel = selectors.DefaultSelector()
@@ -96,4 +99,6 @@ def wait_for_line(proc: subprocess.Popen, needle: str, timeout: float = 15.0) ->
             seen.append(line)
             if needle in line:
                 return line
-    pytest.fail(f"{needle!r} not seen on stdout; got {''.join(seen)!r}")
+    proc.kill()
+    err = proc.stderr.read() if proc.stderr is not None else ""
+    pytest.fail(f"{needle!r} not seen on stdout; got {''.join(seen)!r}; stderr {err!r}")

@@ -200,6 +200,15 @@ def test_configuration_errors_exit_78_with_one_message(procs, args, needle):
     assert needle in err and "Traceback" not in err
 
 
+@pytest.mark.parametrize("executable", ["sim_imu", "ground_truth", "visualiser", "collector"])
+def test_a_trial_that_is_not_there_is_a_configuration_error(procs, executable):
+    """Exit 78 (not respawned by the launcher) with one line naming the parameter and the trial."""
+    p = procs.run("run", executable, "--ros-args", "-p", "trial:=99_99")
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 78, err
+    assert "parameter 'trial'" in err and "trial 99_99 not found" in err and "Traceback" not in err
+
+
 def test_params_file_type_error_exit_78(procs, tmp_path):
     f = tmp_path / "talker.yaml"
     f.write_text("/**:\n  ros__parameters:\n    count: 2.5\n")
@@ -230,6 +239,16 @@ def test_raw_subscription_of_everything_gets_type_and_schema(make_node):
     assert (type_name, schema) == ("std_msgs/msg/Float64", Float64._schema_text)
     assert Float64.deserialize(data).data == 2.5 and recv_ns > 0
     assert String.deserialize(by_topic["/one"][3]).data == "x"
+
+
+def test_a_subscription_of_everything_counts_as_a_subscriber_of_each_topic(make_node):
+    """bag record -a hears every topic: a publisher waiting for a subscriber (sim_imu) must see it."""
+    src = make_node("src_all")
+    src.create_publisher(String, "/counted", 10)
+    assert src.count_subscribers("/counted") == 0
+    make_node("recorder_all").create_raw_subscription(None, lambda *a: None, 100)
+    assert src.count_subscribers("/counted") == 1
+    assert src.count_subscribers("/nobody/names/this") == 0  # a topic nobody names stays unknown
 
 
 def test_node_rejoins_a_restarted_daemon():
@@ -306,3 +325,28 @@ def test_spin_once_never_polls_for_less_time_than_the_next_timer_needs(make_node
     assert fired
     # every wait short of the timer's due time rounds up to a whole millisecond
     assert polls and all(ms >= 1 for ms in polls[:-1]) and polls[0] >= 1
+
+
+def test_a_backlog_on_several_topics_is_delivered_in_arrival_order(make_node):
+    """After a stall, messages of different topics come out interleaved as they were sent, not topic by topic.
+
+    (The feature extractor aligns four sensor topics in time: handing it one topic's whole backlog first
+    made that site look seconds ahead of the others.)
+    """
+    pub_node, sub_node = make_node("stall_pub"), make_node("stall_sub")
+    topics = ["/stall/a", "/stall/b", "/stall/c"]
+    pubs = [pub_node.create_publisher(String, t, 100) for t in topics]
+    got = []
+    for t in topics:
+        sub_node.create_subscription(String, t, lambda m: got.append(m.data), 100)
+    sent = []
+    for i in range(20):
+        for t, p in zip(topics, pubs):
+            p.publish(String(data=f"{t} {i}"))
+            sent.append(f"{t} {i}")
+    deadline = time.monotonic() + 20.0
+    while sum(len(s.queue) for s in sub_node._subs.values()) < len(sent):  # the stall: received, not processed
+        assert time.monotonic() < deadline, "the messages did not arrive"
+        sub_node._serve(20)
+    sub_node._process_queues()
+    assert got == sent

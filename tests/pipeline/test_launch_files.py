@@ -44,3 +44,16 @@ def test_compare_runs_truth_ours_and_four_baselines():
 def test_other_launch_files(file, args, expect):
     names, _ = _names(file, **args)
     assert expect <= names
+
+
+def test_recording_stops_when_the_recorder_cannot_record():
+    """record.yaml's recorder is required: if it exits (an unwritable out:=) the sensors are not left running."""
+    _, plan = _names("record.yaml", out="/r.mcap", source="sim_imu")
+    assert next(p for p in plan.processes if p.label == "recorder").required
+
+
+def test_an_extra_visualiser_gets_its_own_name_and_topics():
+    names, plan = _names("visualiser.yaml", name="viz2", topics="[pose, truth/pose]", video="/o/v.mp4")
+    assert names == {"/viz2"}
+    vis = plan.processes[0]
+    assert vis.params["video"] == "/o/v.mp4" and "truth/pose" in vis.params["topics"]

@@ -101,6 +101,56 @@ def test_a_late_site_is_reported_and_the_clock_does_not_shift():
     assert stamps[-1] > st[keep][-1] + 0.25e9
 
 
+def _frames_of(frames) -> tuple[np.ndarray, np.ndarray]:
+    return np.concatenate([f.stamp_ns for f in frames]), np.concatenate([f.data for f in frames])
+
+
+@pytest.mark.parametrize("bad", ["nan", "inf", "years ahead", "minutes ahead", "back in time"])
+def test_one_bad_sample_is_refused_and_loses_nothing(bad):
+    """A NaN, or one stamp off the timeline, changes no frame: the frames equal those without that sample."""
+    rng = np.random.default_rng(5)
+    samples = _samples(rng, n=200)
+    clean = _frames_of(_feed(stream.SiteAligner(SITES, 60.0), samples))
+    al = stream.SiteAligner(SITES, 60.0)
+    rows = sorted((int(st), w, s, i) for w, s in enumerate(SITES) for i, st in enumerate(samples[s][0]))
+    out = []
+    for n, (st, _, s, i) in enumerate(rows):
+        if n == 300:  # mid-stream, after every site has spoken: one extra, bad sample of site b
+            value, stamp = np.ones(3), st
+            if bad in ("nan", "inf"):
+                value = np.array([1.0, float(bad), 0.0])
+            else:
+                stamp = st + {"years ahead": 3 * 365 * 86400 * 10**9, "minutes ahead": 600 * 10**9,
+                              "back in time": -10**9}[bad]
+            assert al.push("b", stamp, value, np.zeros(3)) is None
+        f = al.push(s, st, samples[s][1][i], samples[s][2][i])
+        if f is not None:
+            out.append(f)
+    stamps, data = _frames_of(out)
+    np.testing.assert_array_equal(stamps, clean[0])
+    np.testing.assert_array_equal(data, clean[1])
+    reason = {"nan": "non-finite", "inf": "non-finite", "back in time": "not after the previous stamp"}.get(bad, "jump ahead")
+    assert al.rejected["b"][reason] == 1 and al.dropped["b"] == 1 and al.resyncs == 0
+
+
+def test_a_clock_that_moved_for_good_restarts_the_alignment():
+    """Every site's stamps jump one hour ahead (a log replayed later): after resync_after samples of one
+    site off the timeline, frames follow the new timeline, evenly spaced from its own origin."""
+    rng = np.random.default_rng(6)
+    first, second = _samples(rng, n=100), _samples(rng, n=100)
+    hour = 3600 * 10**9
+    second = {s: (st + hour + 10**9, a, g) for s, (st, a, g) in second.items()}
+    al = stream.SiteAligner(SITES, 60.0, resync_after=10)
+    before = _feed(al, first)
+    after = _feed(al, second)
+    assert al.resyncs == 1
+    stamps = np.concatenate([f.stamp_ns for f in after])
+    assert stamps[0] > T0 + hour and np.all(np.diff(stamps) > 0)
+    # the new frames are on the new timeline's clock: 1/60 s apart, none filling the hour between
+    assert len(stamps) > 45 and np.all(np.abs(np.diff(stamps) - 1e9 / 60) <= 1)  # ~0.1 s of 1 s lost to the resync
+    assert len(np.concatenate([f.stamp_ns for f in before])) > 45
+
+
 def _stamped(samples) -> dict:
     """Per site (stamps ns from T0, accel, gyro) of simulated device samples."""
     return {s: (T0 + np.round(v.times * 1e9).astype(np.int64), v.accel, v.gyro) for s, v in samples.items()}
@@ -221,3 +271,15 @@ def test_skeleton_offsets_invert_forward_kinematics(models):
     c = model.clips_
     pos = forward_kinematics(parents, offsets, c.root_translation[3], c.rotations[3])[0]
     np.testing.assert_allclose(pos, c.positions[3], atol=1e-9)
+
+
+def test_stamp_guard_refuses_stray_stamps_and_follows_a_clock_that_moved():
+    g = stream.StampGuard(max_jump_s=5.0, resync_after=3)
+    s = 10**9
+    assert g.check(10 * s, 9 * s, 9 * s) is None                     # 1 s on: the timeline
+    assert g.check(14 * s, 9 * s) is None                            # exactly max_jump_s ahead is still on it
+    assert g.check(15 * s + 1, 10 * s) == "jump ahead"
+    assert g.check(9 * s, None, 10 * s) == "not after the previous stamp"
+    assert g.check(11 * s, 10 * s, 10 * s) is None                   # a good stamp ends the run
+    assert [g.check(t * s, 11 * s) for t in (100, 101, 102)] == ["jump ahead", "jump ahead", "resync"]
+    assert g.check(103 * s, 102 * s) is None

@@ -1,0 +1,99 @@
+"""Would a decision one or two hops late (fixed-lag smoothing) pick better clips? Validation folds only.
+
+`python bench/lag_validate.py [SELECTION_JSON]` decodes every validation fold of the six single-motion
+models with ours as the evaluation chose it (the `selection.json` of a `sparsemocap eval` run; default:
+the config's first variant list is not enough, so the file is required) and scores, per observation, the
+clip of the state the best path ends in (lag 0, what is played) against the state one or two steps back on
+the best path of the next observations (lag 1, 2): that clip's last hop frames against the truth,
+heading-free RMS, no blending or alignment. Training data only: no test trial is read.
+Writes bench/results/lag_validate.md; docs/results.md, "What to try next", item 8.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from sparsemocap.eval import metrics
+from sparsemocap.eval import protocol as P
+from sparsemocap.eval.config import load_eval_config
+from sparsemocap.model.pipeline import run_stream
+from sparsemocap.motion import canonical_indices
+
+LAGS = (0, 1, 2)
+
+
+class BestPathRecorder:
+    """A decoder wrapper keeping the best path's states after every observation."""
+
+    def __init__(self, decoder):
+        self.decoder, self.paths = decoder, []
+
+    def reset(self):
+        self.paths = []
+        self.decoder.reset()
+
+    def push(self, window, prefix=False):
+        out = self.decoder.push(window, prefix=prefix)
+        p = self.decoder.last_paths
+        self.paths.append(None if p is None else p.path_states[0].copy())
+        return out
+
+    def hold(self, n_frames=None):
+        return self.decoder.hold(n_frames)
+
+
+def lagged_errors(model, take, canon_idx) -> dict[int, float]:
+    """Mean heading-free RMS (cm) of the best path's clip at each lag over one validation take."""
+    D, hop = model.length, model.hop_
+    clip_pos = model.clips_.positions[:, :, canon_idx]
+    rec = BestPathRecorder(model.decoder())
+    run_stream(rec, take.sensors, D, hop)
+    out = {}
+    for lag in LAGS:
+        errs = []
+        for i in range(2, len(rec.paths) - max(LAGS)):  # the same windows for every lag
+            path = rec.paths[i + lag]
+            a = hop * i + D - hop
+            if path is None or len(path) <= lag or a + hop > len(take.canonical):
+                continue
+            pred = clip_pos[model.graph_.nodes_[path[-1 - lag]], D - hop:]
+            errs.append(metrics.rms_heading_free_per_frame_cm(pred, take.canonical[a:a + hop], root=0).mean())
+        out[lag] = float(np.mean(errs))
+    return out
+
+
+def main(argv) -> int:
+    if not argv:
+        print(__doc__.strip().splitlines()[2], file=sys.stderr)
+        print("usage: python bench/lag_validate.py RESULTS/selection.json", file=sys.stderr)
+        return 2
+    chosen = json.loads(Path(argv[0]).read_text())
+    cfg = load_eval_config()
+    cache = P._TakeCache(cfg)
+    lines = ["# Fixed-lag decision on the validation folds (training data only)", "",
+             f"`python bench/lag_validate.py {argv[0]}`: heading-free RMS (cm) of the best path's clip, last hop "
+             "frames, at lag 0 (played now), 1 and 2 observations; per fold.", "",
+             "| model | fold | " + " | ".join(f"lag {k}" for k in LAGS) + " |", "|---|---|" + "---:|" * len(LAGS)]
+    for m in cfg["motions"]:
+        train, val, _, reperformed = P._single_motion_takes(cfg, cache, m)
+        label = chosen[m["name"]]["chosen"]["ours"]
+        params = next(c[2] for c in P._candidates(cfg, m["params"])["ours"] if c[0] == label)
+        folds, _ = P._folds(train, val, cfg["selection"]["folds"], True, reperformed, mode=cfg["selection"]["single_trial"])
+        idx = canonical_indices(P._ref_skeleton(train))
+        for tr, va in folds:
+            model = P._fit("ours", params, tr)
+            errs = [lagged_errors(model, v, idx) for v in va]
+            mean = {k: np.mean([e[k] for e in errs]) for k in LAGS}
+            lines.append(f"| {m['name']} | {P.fold_kind(va)} | " + " | ".join(f"{mean[k]:.3f}" for k in LAGS) + " |")
+            print(lines[-1], flush=True)
+    out = Path(__file__).resolve().parent / "results" / "lag_validate.md"
+    out.write_text("\n".join(lines) + "\n")
+    print(f"wrote {out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,178 @@
+"""Recordings damaged in the middle (bytes overwritten, the summary intact): reading, ``bag play``,
+``bag info`` and ``bag recover`` name the file and the damage, never a traceback, never "Complete: yes"."""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from graph.graph_helpers import graph_env, private_graph, start_daemon, stop
+from sparsemocap.graph.bag import BagDamaged, BagReader, BagWriter, recover_report
+from sparsemocap.graph.bag_cli import register
+from sparsemocap.msgs import get_message_class
+
+Imu = get_message_class("sensor_msgs/Imu")
+T0 = 1_700_000_000_000_000_000
+
+
+def write_bag(path, n=3000, **kw):
+    """n IMU messages at 100 Hz, a chunk every 0.5 s; returns (topic, data, log time) of each."""
+    written = []
+    with BagWriter(path, chunk_interval_s=0.5, **kw) as bag:
+        for i in range(n):
+            m = Imu()
+            m.header.frame_id = "left_wrist"
+            m.linear_acceleration.x = float(i)
+            t = T0 + i * 10_000_000
+            bag.write("/imu", Imu, m.serialize(), t)
+            written.append(("/imu", m.serialize(), t))
+    return written
+
+
+def chunk_offsets(path) -> list[tuple[int, int]]:
+    """(start offset, length) of every chunk record, in file order (from the summary)."""
+    with open(path, "rb") as f:
+        s = make_reader(f).get_summary()
+    return sorted((ci.chunk_start_offset, ci.chunk_length) for ci in s.chunk_indexes)
+
+
+def damage(path, offset: int, size: int, seed: int = 0) -> None:
+    """Overwrite ``size`` bytes at ``offset`` with random bytes."""
+    data = bytearray(path.read_bytes())
+    data[offset:offset + size] = np.random.default_rng(seed).integers(0, 256, size, dtype=np.uint8).tobytes()
+    path.write_bytes(bytes(data))
+
+
+def in_chunk_data(path, k: int) -> int:
+    """An offset inside the payload of chunk ``k`` (past its header), for a small overwrite."""
+    start, length = chunk_offsets(path)[k]
+    return start + length // 2
+
+
+CASES = {
+    "zstd chunk data": dict(compression="zstd", where="chunk", size=64),
+    "plain chunk data (only the CRC can tell)": dict(compression="none", where="chunk", size=64),
+    "lz4 chunk data": dict(compression="lz4", where="chunk", size=64),
+    "8 kB in the middle of the file": dict(compression="zstd", where="middle", size=8192),
+}
+
+
+@pytest.fixture(params=sorted(CASES))
+def damaged(request, tmp_path):
+    """(path, written): a recording damaged as the case says; its summary section is intact."""
+    case = CASES[request.param]
+    path = tmp_path / "bad.mcap"
+    written = write_bag(path, compression=case["compression"])
+    offset = in_chunk_data(path, len(chunk_offsets(path)) // 2) if case["where"] == "chunk" else path.stat().st_size // 2
+    damage(path, offset, case["size"])
+    assert BagReader(path).complete  # the summary still reads: only reading the chunks shows the damage
+    return path, written
+
+
+def read_until_damage(path) -> tuple[list, BagDamaged | None]:
+    got, error = [], None
+    try:
+        for r in BagReader(path):
+            got.append((r.topic, r.data, r.log_time_ns))
+    except BagDamaged as exc:
+        error = exc
+    return got, error
+
+
+def test_reading_stops_at_the_damage_with_a_bag_error_after_the_good_messages(damaged):
+    path, written = damaged
+    got, error = read_until_damage(path)
+    assert error is not None, "damage read without an error"
+    assert got == written[:len(got)] and 0 < len(got) < len(written)
+    assert str(path) in str(error) and "damaged" in str(error) and "byte" in str(error)
+
+
+def test_summary_check_finds_the_damaged_chunks(damaged):
+    path, _ = damaged
+    s = BagReader(path).summary(check=True)
+    assert not s.complete and s.damaged_chunks >= 1 and s.damage
+    assert "Complete:     no (DAMAGED" in s.format()
+    assert BagReader(path).summary().complete  # without the check, the summary section alone
+
+
+def test_an_intact_file_checks_clean(tmp_path):
+    path = tmp_path / "good.mcap"
+    write_bag(path, n=500)
+    reader = BagReader(path)
+    assert reader.check_chunks() == [] and reader.summary(check=True).complete
+    assert recover_report(path, tmp_path / "copy.mcap").left_out() == ""
+
+
+def test_recover_report_says_what_it_skipped(damaged, tmp_path):
+    path, written = damaged
+    report = recover_report(path, tmp_path / "out.mcap")
+    got = [(r.topic, r.data, r.log_time_ns) for r in BagReader(tmp_path / "out.mcap")]
+    assert got == written[:report.messages] and report.messages < len(written)
+    assert report.damaged and report.expected_messages == len(written)
+    line = report.left_out()
+    assert str(path) in line and "skipped" in line and f"of {len(written)} messages" in line
+
+
+def bag_verb(*argv) -> int:
+    """Run a ``bag`` verb in-process."""
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers())
+    args = parser.parse_args(["bag", *argv])
+    return args.func(args)
+
+
+def test_info_and_recover_verbs_report_the_damage(damaged, tmp_path, capsys):
+    path, written = damaged
+    assert bag_verb("info", str(path)) == 1
+    out, err = capsys.readouterr()
+    assert "Complete:     no (DAMAGED" in out and "Complete:     yes" not in out
+    assert err.count("\n") == 1 and str(path) in err and "damaged" in err
+    assert bag_verb("info", "--summary-only", str(path)) == 0  # as documented: the summary alone
+    capsys.readouterr()
+    assert bag_verb("recover", str(path), "-o", str(tmp_path / "r.mcap")) == 1
+    out, err = capsys.readouterr()
+    n = int(out.split()[1])
+    assert 0 < n < len(written)
+    assert err.count("\n") == 1 and str(path) in err and "skipped" in err and f"of {len(written)} messages" in err
+
+
+def test_play_stops_at_the_damage_with_one_line_and_exit_1(tmp_path):
+    path = tmp_path / "bad.mcap"
+    written = write_bag(path)
+    damage(path, path.stat().st_size // 2, 8192)
+    good, _ = read_until_damage(path)
+    graph = private_graph()
+    daemon = start_daemon(graph)
+    try:
+        proc = subprocess.run([sys.executable, "-m", "sparsemocap", "bag", "play", str(path), "--rate", "1000"],
+                              env=graph_env(graph), capture_output=True, text=True, timeout=120)
+    finally:
+        stop(daemon)
+    assert proc.returncode == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    errors = [line for line in proc.stderr.splitlines() if line.startswith("sparsemocap bag: error:")]
+    assert len(errors) == 1 and str(path) in errors[0] and "damaged" in errors[0]
+    assert f"after playing {len(good)} of {len(written)} messages" in errors[0]
+    assert f"played {len(good)} messages" in proc.stderr
+
+
+def test_file_without_summary_early_end_is_not_damage_but_bad_bytes_are(tmp_path):
+    path = tmp_path / "run.mcap"
+    written = write_bag(path)
+    data = path.read_bytes()
+    last_chunk_start, _ = chunk_offsets(path)[-1]
+    killed = tmp_path / "killed.mcap"  # as a killed recorder leaves it: a partial last chunk, no summary
+    killed.write_bytes(data[:last_chunk_start + 100])
+    got, error = read_until_damage(killed)
+    assert error is None and not BagReader(killed).complete and got == written[:len(got)]
+    start, length = chunk_offsets(path)[len(chunk_offsets(path)) // 2]
+    damage(killed, start + length // 2, 64)  # and bad bytes inside a chunk in the middle
+    got, error = read_until_damage(killed)
+    assert error is not None and str(killed) in str(error) and got == written[:len(got)]
+    s = BagReader(killed).summary()
+    assert not s.complete and f"stopped at byte {start}" in s.format()
