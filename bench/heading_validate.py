@@ -36,7 +36,7 @@ LAGS = (1.0, 5.0, 20.0, None)
 mode = sys.argv[1] if len(sys.argv) > 1 else "gyro"
 rows = []
 if mode == "gyro":
-    for trial in ["02_01", "02_07", "02_08", "02_09", "124_01", "124_02", "06_14", "124_04"]:
+    for trial in ["02_01", "02_02", "02_07", "02_08", "02_09", "124_01", "124_02", "06_14", "124_04"]:
         et = take(trial, seed=2)
         gt = np.unwrap(quat.yaw(et.truth.rotations[:, 0]))
         s = et.sensors  # (F, W, 6)

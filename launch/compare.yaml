@@ -1,9 +1,9 @@
 # Ground truth + ours + the four baselines side by side (thesis Fig. 4.2), driven by a CMU trial.
-#   sparsemocap launch compare.yaml trial:=02_02 models:=DIR [video:=compare.mp4 png:=compare.png]
+#   sparsemocap launch compare.yaml trial:=02_02 models:=DIR|m.smc [video:=compare.mp4 png:=compare.png]
 launch:
 - arg: {name: trial, default: "02_02", description: "held-out CMU trial driving the virtual sensors"}
 - arg: {name: source, default: sim_imu, description: "sensor source", choice: [{value: sim_imu}, {value: virtual_wiimote}]}
-- arg: {name: models, default: "$(env SPARSEMOCAP_MODELS models)", description: "folder with ours.smc and the baselines' .smc"}
+- arg: {name: models, default: "$(env SPARSEMOCAP_MODELS models)", description: "folder with ours.smc and the baselines' .smc, or the methods file of sparsemocap train"}
 - arg: {name: video, default: "", description: "MP4 output ('' = none)"}
 - arg: {name: png, default: "", description: "PNG snapshot ('' = none)"}
 - arg: {name: png_at_s, default: "-1.0", description: "stream time of the PNG (<0: last frame)"}

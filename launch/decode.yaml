@@ -2,10 +2,10 @@
 # <site>/imu -> feature_extractor -> observation -> hmm_decoder -> paths -> blender -> pose,
 # and optionally the four baseline decoders (window -> <method>/pose).
 #   sparsemocap launch decode.yaml models:=DIR   (DIR holds ours.smc, knn.smc, pca.smc, lda.smc, polynomial.smc)
-#   or, with the one file of `sparsemocap train`: model:=m.smc knn_model:=m.smc pca_model:=m.smc ...
+#   or, with the one file of `sparsemocap train`: models:=m.smc (each node takes its method from it)
 #   [compose:=true]: the three decoding nodes in one process
 launch:
-- arg: {name: models, default: "$(env SPARSEMOCAP_MODELS models)", description: "folder of the model artifacts"}
+- arg: {name: models, default: "$(env SPARSEMOCAP_MODELS models)", description: "folder of the model artifacts, or the methods file of sparsemocap train"}
 - arg: {name: model, default: "$(var models)/ours.smc", description: "our model artifact (or a `sparsemocap train` methods file)"}
 - arg: {name: knn_model, default: "$(var models)/knn.smc", description: "KNN artifact (or the methods file)"}
 - arg: {name: pca_model, default: "$(var models)/pca.smc", description: "PCA artifact (or the methods file)"}

@@ -1,7 +1,7 @@
 # The full live pipeline: real Wii Remotes -> calibrators -> feature_extractor -> hmm_decoder -> blender -> visualiser.
-#   sparsemocap launch pipeline.yaml models:=DIR      (remotes' ids in config/wiimote_driver.yaml)
+#   sparsemocap launch pipeline.yaml models:=DIR|m.smc      (remotes' ids in config/wiimote_driver.yaml)
 launch:
-- arg: {name: models, default: "$(env SPARSEMOCAP_MODELS models)", description: "folder of the model artifacts"}
+- arg: {name: models, default: "$(env SPARSEMOCAP_MODELS models)", description: "folder of the model artifacts, or the methods file of sparsemocap train"}
 - arg: {name: baselines, default: "false", description: "also run the four baseline decoders"}
 - arg: {name: compose, default: "false", description: "the decoding chain in one process (true) or one process per node"}
 - arg: {name: decode_prefix, default: "", description: "command the decoding process(es) run through, e.g. 'chrt -f 10'"}

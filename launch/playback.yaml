@@ -1,5 +1,5 @@
 # An MCAP recording in place of the sensors -> the same decoding graph -> visualiser.
-#   sparsemocap launch playback.yaml bag:=run.mcap models:=DIR [lockstep:=true] [rate:=1.0]
+#   sparsemocap launch playback.yaml bag:=run.mcap models:=DIR|m.smc [lockstep:=true] [rate:=1.0]
 # The recording holds <site>/imu (calibrator output; record with record.yaml). To stand in for the
 # driver instead, record the raw topics and add the calibrators (sensors.yaml's) here.
 # The player plays the four <site>/imu topics only (topics:=...; a bag of `bag record -a` also holds the
@@ -11,7 +11,7 @@ launch:
          description: "recorded topics played (comma-separated; '' = every topic, e.g. a bag of raw topics for calibrators you add)"}
 - arg: {name: rate, default: "1.0", description: "playback speed factor"}
 - arg: {name: lockstep, default: "false", description: "each message processed by the graph before the next"}
-- arg: {name: models, default: "$(env SPARSEMOCAP_MODELS models)", description: "folder of the model artifacts"}
+- arg: {name: models, default: "$(env SPARSEMOCAP_MODELS models)", description: "folder of the model artifacts, or the methods file of sparsemocap train"}
 - arg: {name: baselines, default: "false", description: "also run the four baseline decoders"}
 - arg: {name: compose, default: "false", description: "the decoding chain in one process (true) or one process per node"}
 - arg: {name: viz, default: "true", description: "start a visualiser"}

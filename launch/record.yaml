@@ -1,5 +1,5 @@
 # Record a session: the sensor topics (and whatever the graph makes of them) to an MCAP file.
-#   sparsemocap launch record.yaml out:=session.mcap [source:=hardware|virtual_wiimote|sim_imu] [all:=true]
+#   sparsemocap launch record.yaml out:=session.mcap [source:=hardware|virtual_wiimote|sim_imu|none]   (records every topic)
 # Attach to an already running graph instead with: sparsemocap bag record -a -o session.mcap
 launch:
 - arg: {name: out, description: "output .mcap file"}

@@ -1,5 +1,5 @@
 # Virtual sensors driven by a CMU trial -> the live graph -> visualiser.
-#   sparsemocap launch sim.yaml trial:=02_02 models:=DIR [source:=virtual_wiimote] [truth:=true] [video:=out.mp4] [compose:=true]
+#   sparsemocap launch sim.yaml trial:=02_02 models:=DIR|m.smc [source:=virtual_wiimote] [truth:=true] [video:=out.mp4] [compose:=true]
 # source: sim_imu (calibrated samples straight from the trial, fast) or virtual_wiimote
 # (sensors.yaml: virtual HID remotes -> driver -> calibrator). Only this include differs.
 launch:
@@ -9,7 +9,7 @@ launch:
 - arg: {name: hold_after_s, default: "-1.0", description: "the subject stops at this trial time (<0: never)"}
 - arg: {name: duration_s, default: "-1.0", description: "seconds to play (<0: the trial's length)"}
 - arg: {name: wait_for_topics, default: "[observation, paths]", description: "the source starts once these topics have subscribers"}
-- arg: {name: models, default: "$(env SPARSEMOCAP_MODELS models)", description: "folder of the model artifacts"}
+- arg: {name: models, default: "$(env SPARSEMOCAP_MODELS models)", description: "folder of the model artifacts, or the methods file of sparsemocap train"}
 - arg: {name: baselines, default: "false", description: "also run the four baseline decoders"}
 - arg: {name: compose, default: "false", description: "the decoding chain in one process (true) or one process per node"}
 - arg: {name: decode_prefix, default: "", description: "command the decoding process(es) run through, e.g. 'chrt -f 10'"}

@@ -51,18 +51,26 @@ def load_node_model(node: Node, method: str = "ours", name: str = "model"):
     """Load the artifact named by the node's ``model`` parameter, or stop start-up saying why.
 
     Either one fitted estimator, or the set of methods ``sparsemocap train`` writes
-    (then its ``method`` entry is used).
+    (then its ``method`` entry is used). ``FILE.smc/<method>.smc``, where FILE.smc is
+    such a methods file, is that file's entry: the launch files' ``models:=DIR``
+    (``DIR/ours.smc``, ``DIR/knn.smc``, …) then takes a methods file as well as a folder.
     """
+    from pathlib import Path
+
     from sparsemocap.model import ArtifactError, load_model
 
     fqn = node.get_fully_qualified_name()
     path = node.declare_parameter(name, "", "model artifact path")
     if not path:
         raise ParameterError(f"node '{fqn}': parameter '{name}' (a model artifact path) is required")
+    inside = Path(path)
+    if not inside.exists() and inside.parent.is_file():  # models:=m.smc → m.smc/ours.smc: m.smc's "ours"
+        path, method = str(inside.parent), inside.stem
     try:
         model = load_model(path)
     except ArtifactError as exc:
-        hint = ("; in a launch file, pass models:=DIR (or model:=FILE) or set $SPARSEMOCAP_MODELS"
+        hint = ("; in a launch file, pass models:=DIR or models:=FILE (sparsemocap train's output), "
+                "or set $SPARSEMOCAP_MODELS"
                 if "no such" in str(exc) else "")
         raise ParameterError(f"node '{fqn}': parameter '{name}': {exc}{hint}") from None
     if isinstance(model, dict):

@@ -5,7 +5,7 @@ recording, puts them on the graph's frame clock and filter
 (:func:`sparsemocap.pipeline.stream.frames_from_samples`) and runs the model's
 offline ``reconstruct`` (the same incremental decoder the graph's nodes split
 between them). A lock-step playback of the same file through ``playback.yaml``
-gives the same poses, bit for bit (``tests/pipeline/test_playback.py``).
+gives the same poses, bit for bit (``tests/pipeline/test_bag_lockstep_playback.py``).
 """
 
 from __future__ import annotations

@@ -68,3 +68,32 @@ def test_the_deadline_holds_when_the_graph_falls_silent():
         proc.kill()
         proc.wait()
     assert lines.get(timeout=10.0) is None  # EOF once the child is gone
+
+
+class _ParamNode:
+    """What load_node_model asks of a node: its name and one declared parameter."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def get_fully_qualified_name(self):
+        return "/probe"
+
+    def declare_parameter(self, name, default, description=""):
+        return self.value
+
+
+def test_a_methods_file_stands_in_for_a_models_folder(models, tmp_path):
+    """models:=m.smc gives the nodes m.smc/ours.smc, m.smc/knn.smc, ...: each its method of the one file."""
+    from sparsemocap.graph.params import ParameterError
+    from sparsemocap.model import KNNBaseline, ReconstructionModel, load_model, save_model
+    from sparsemocap.nodes.feature_extractor import load_node_model
+
+    methods = tmp_path / "m.smc"
+    save_model(methods, {"ours": load_model(models / "ours.smc"), "knn": load_model(models / "knn.smc")})
+    assert isinstance(load_node_model(_ParamNode(str(methods / "ours.smc"))), ReconstructionModel)
+    assert isinstance(load_node_model(_ParamNode(str(methods / "knn.smc")), method="knn"), KNNBaseline)
+    with pytest.raises(ParameterError, match=r"holds the methods \['knn', 'ours'\], not 'lda'"):
+        load_node_model(_ParamNode(str(methods / "lda.smc")), method="lda")
+    with pytest.raises(ParameterError, match="no such model file.*models:=DIR or models:=FILE"):
+        load_node_model(_ParamNode(str(tmp_path / "nowhere" / "ours.smc")))
