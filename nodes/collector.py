@@ -21,7 +21,8 @@ boundaries_s : float, default 1.0
 warp : str, default "activity"
     ``CollectionSession`` warp mode.
 out : str, default "collected.npz"
-    Dataset file written when done.
+    Dataset file written when done. Its folders are made, and it is checked writable, at start-up; if
+    writing fails at the end anyway, the take goes to the temporary folder and the log says where.
 
 Topics: subscribes ``<site>/imu`` (sensor_msgs/Imu), ``<button_site>/buttons``
 (sparsemocap_msgs/ButtonEvent); publishes ``exemplar/pose`` (SkeletonPose, method
@@ -64,6 +65,14 @@ class Collector(Node):
         boundaries = self.declare_parameter("boundaries_s", 1.0, "segment length, s")
         warp = self.declare_parameter("warp", "activity", "activity, buttons or none")
         self.out = self.declare_parameter("out", "collected.npz", "dataset written when done")
+        from sparsemocap.graph.params import ParameterError
+        from sparsemocap.resources import OutputError, prepare_output
+
+        try:  # checked (and its folders made) now: a take must not be lost at the end for a missing folder
+            prepare_output(self.out)
+        except OutputError as exc:
+            raise ParameterError(f"node '{self.get_fully_qualified_name()}': parameter 'out': {exc}") from None
+        self._refused = 0
         from sparsemocap.sensors.dataset import THESIS_CATEGORIES
 
         self.category = category or THESIS_CATEGORIES.get(str(self.trial), "unknown")
@@ -84,6 +93,12 @@ class Collector(Node):
 
     def on_imu(self, site: str, msg) -> None:
         a, g = imu_arrays(msg)
+        if not (np.isfinite(a).all() and np.isfinite(g).all()):  # never into a training take
+            self._refused += 1
+            if self._refused == 1 or self._refused % 1000 == 0:
+                self.get_logger().warning("site '%s': refused %d sample(s) so far: not finite (a NaN, or a field "
+                                          "its covariance marks as not measured: no MotionPlus?)", site, self._refused)
+            return
         self.session.on_sample(stamp_of(msg) * 1e-9, a, g, site=site)
 
     def on_buttons(self, msg) -> None:
@@ -94,8 +109,18 @@ class Collector(Node):
         if self.session.done and not self.saved:
             from sparsemocap.sensors.dataset import TrainingDataset
 
-            TrainingDataset([self.session.to_take(self.exemplar, category=self.category)]).save(self.out)
+            take = TrainingDataset([self.session.to_take(self.exemplar, category=self.category)])
             self.saved = True
+            try:
+                take.save(self.out)
+            except OSError as exc:  # checked at start, but the disk can fill or the folder go: keep the take
+                from pathlib import Path
+                import tempfile
+
+                rescue = Path(tempfile.gettempdir()) / f"collected-{time.strftime('%Y%m%d-%H%M%S')}.npz"
+                take.save(rescue)
+                self.get_logger().error("cannot write %s (%s): the take is saved as %s instead", self.out, exc, rescue)
+                return
             self.get_logger().info("collection done: wrote %s", self.out)
 
     def _show(self, screen) -> None:

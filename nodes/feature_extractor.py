@@ -142,7 +142,9 @@ class FeatureExtractor(Node):
     def _report_rejected(self, site: str, reason: str) -> None:
         n = self.aligner.rejected[site][reason]
         if n == 1 or n % 1000 == 0:
-            self.get_logger().warning("site '%s': refused %d sample(s) so far: %s", site, n, reason)
+            why = reason + (" (a NaN, or a field its covariance marks as not measured: no MotionPlus?)"
+                            if reason == "non-finite" else "")
+            self.get_logger().warning("site '%s': refused %d sample(s) so far: %s", site, n, why)
 
     def _report_silent(self, stamp: int) -> None:
         """Before the first frame: say (once) which sites have not spoken after ``late_s`` of sensor time."""

@@ -10,7 +10,9 @@ Publishes (relative names, so a namespace such as ``/left_wrist`` groups one rem
     on every change (connection lost / back, MotionPlus, battery, warning) and every
     ``status_period_s``;
 ``device_calibration`` (``sparsemocap_msgs/DeviceCalibration``, latched)
-    the factory calibration bytes in use, on every (re)connection.
+    the factory calibration bytes in use, on every change: (re)connection, a MotionPlus
+    re-initialised mid-stream (its block read again) or unplugged (``motionplus_present``
+    false).
 
 The protocol lives in :mod:`sparsemocap.sensors.driver`; this node only wires it.
 Parameters: see ``config/wiimote_driver.yaml``.
@@ -112,7 +114,6 @@ class WiimoteDriverNode(Node):
         self.status_pub = self.create_publisher(WiimoteStatus, "status", qos_profile_latched)
         self.cal_pub = self.create_publisher(DeviceCalibration, "device_calibration", qos_profile_latched)
         self._buttons = 0
-        self._connections = 0
         self.create_timer(poll_period_s, self.poll)
         self.create_timer(status_period_s, self.publish_status)
 
@@ -127,8 +128,7 @@ class WiimoteDriverNode(Node):
             self.get_logger().exception("unexpected error talking to the remote; reconnecting")
             d.reset(f"unexpected error: {type(exc).__name__}: {exc}")
             samples = []
-        if d.connections != self._connections:
-            self._connections = d.connections
+        if d.take_calibration_change():
             self.publish_calibration()
         for s in samples:
             t = (self._wall_origin or 0.0) + s.time

@@ -43,7 +43,14 @@ def build_parser(verb: str | None = None) -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(argv[0] if argv else None)
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    # a verb whose positional list may be interleaved with options (launch FILE --print a:=1) names it;
+    # argparse would have matched that list before the option and refused what follows it
+    into = getattr(args, "intermixed", None)
+    if extra and into and not any(e.startswith("-") for e in extra):
+        getattr(args, into).extend(extra)
+    elif extra:
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

@@ -23,6 +23,7 @@ def register(subparsers) -> None:
     )
     p.add_argument("file", metavar="FILE", help="launch file (path or name in launch/)")
     p.add_argument("arguments", nargs="*", metavar="name:=value", help="launch arguments")
+    p.set_defaults(intermixed="arguments")  # name:=value pairs may also follow the options
     p.add_argument("--show-args", "-s", action="store_true", help="list the file's launch arguments and exit")
     p.add_argument("--print", "-p", dest="dry_run", action="store_true",
                    help="print the resolved processes (commands, namespaces, parameters) without starting anything")

@@ -40,9 +40,20 @@ def imu_message(stamp_ns: int, site: str, accel, gyro):
 
 
 def imu_arrays(msg) -> tuple[np.ndarray, np.ndarray]:
-    """(accel (3,) m/s², gyro (3,) rad/s) of a sensor_msgs/Imu."""
+    """(accel (3,) m/s², gyro (3,) rad/s) of a sensor_msgs/Imu; NaN for a field the message says is not measured.
+
+    A covariance whose first element is −1 marks its field as absent (the
+    ``sensor_msgs/Imu`` convention): the calibrator sends that for the gyro of a
+    remote without a working MotionPlus. Its zeros must not pass for a still
+    wrist, so they come out as NaN, which every consumer refuses as not finite.
+    """
     a, g = msg.linear_acceleration, msg.angular_velocity
-    return np.array([a.x, a.y, a.z]), np.array([g.x, g.y, g.z])
+    accel, gyro = np.array([a.x, a.y, a.z]), np.array([g.x, g.y, g.z])
+    if msg.linear_acceleration_covariance[0] == -1.0:
+        accel[:] = np.nan
+    if msg.angular_velocity_covariance[0] == -1.0:
+        gyro[:] = np.nan
+    return accel, gyro
 
 
 def pose_messages(stamps_ns, rotations, root, positions, *, method: str, skeleton: str = "", clip: int = -1,

@@ -28,6 +28,8 @@ def samples_from_bag(path, sites, imu_topic: str = "imu") -> dict:
     for rec in BagReader(path).messages(topics=list(topics)):
         msg = Imu.deserialize(rec.data)
         a, g = imu_arrays(msg)
+        if not (np.isfinite(a).all() and np.isfinite(g).all()):
+            continue  # refused as the live feature extractor refuses it (a NaN, or a field marked not measured)
         st, aa, gg = rows[topics[rec.topic]]
         st.append(stamp_of(msg))
         aa.append(a)

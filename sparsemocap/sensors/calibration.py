@@ -32,7 +32,8 @@ from sparsemocap.sensors.imu import G0
 from sparsemocap.sensors.wiimote import (DEFAULT_ACCEL_CALIBRATION, DEFAULT_MOTIONPLUS_CALIBRATION, AccelCalibration,
                                          MotionPlusCalibration, WiimoteParams, accel_counts_to_si, gyro_counts_to_si)
 
-__all__ = ["device_calibration_from_bytes", "RestResult", "RestCalibrator", "tilt_step", "TiltFilter", "ChordHold",
+__all__ = ["device_calibration_from_bytes", "motionplus_problems", "MP_ZERO_TOLERANCE", "MP_SLOW_COUNTS_PER_DPS_RANGE",
+           "MP_FAST_COUNTS_PER_DPS_RANGE", "judge_motionplus", "RestResult", "RestCalibrator", "tilt_step", "TiltFilter", "ChordHold",
            "ImuSample", "ImuCalibrator", "UP", "YAW_VARIANCE", "DEFAULT_MAX_GYRO_STD", "DEFAULT_MAX_ACCEL_STD"]
 
 #: World up (Y up, as CMU).
@@ -45,6 +46,60 @@ DEFAULT_MAX_GYRO_STD = 50.0 / (8192.0 / 440.0) * np.pi / 180.0
 #: 0.38 m/s²); Y and Z here have 2-count steps, so a still remote sitting on a step boundary already
 #: shows ≈ 1 count (0.094 m/s²) of spread. 0.2 m/s² is above that and well below any hand motion.
 DEFAULT_MAX_ACCEL_STD = 0.2
+
+
+# Plausible MotionPlus calibration values (../shared/WIIMOTE.md), used to judge a block whose CRC fails
+# (the CRC rule is ours, unconfirmed on real remotes, so a mismatch alone is only a warning) and to refuse
+# nonsense in any block:
+# * zero points: the rates are 14-bit, 0…16383, ≈ 8192 at rest. Both ranges span the full 14 bits
+#   (slow ±440 °/s at 8192/440 counts per °/s = ±8192 counts), so a zero more than 1/8 of the half
+#   scale (1024 counts) from mid-scale would cut one direction's range by more than 1/8 (55 °/s slow):
+#   not a working sensor. The virtual model's zero spread is σ 150 counts (7σ inside).
+# * scales, counts per °/s = (scale − zero) / (degrees_div_6 × 6) in 14-bit counts: the sources give
+#   16.1 (Dolphin) … 20 (wiibrew) slow and 3.63 … 4.4 fast; we accept that span widened by 25 % on
+#   each side (the virtual model's per-device spread is σ 1 %). A degree factor of 0 divides by zero.
+#: Largest distance of a block's zero point from the 14-bit mid-scale 8192, 14-bit counts.
+MP_ZERO_TOLERANCE = 1024.0
+#: Accepted counts per °/s of the slow (sensitive) block: the sources' 16.1…20, widened by 25 %.
+MP_SLOW_COUNTS_PER_DPS_RANGE = (16.1 / 1.25, 20.0 * 1.25)
+#: Accepted counts per °/s of the fast block: the sources' 3.63…4.4, widened by 25 %.
+MP_FAST_COUNTS_PER_DPS_RANGE = (3.63 / 1.25, 4.4 * 1.25)
+_MID_SCALE = 8192.0
+
+
+def motionplus_problems(mp: MotionPlusCalibration) -> list[str]:
+    """Why the values of a MotionPlus calibration are not plausible (empty list: they are).
+
+    Checks each block's degree factor, zero points (within ``MP_ZERO_TOLERANCE`` of 8192) and
+    scales (counts per °/s within ``MP_SLOW_COUNTS_PER_DPS_RANGE`` / ``MP_FAST_COUNTS_PER_DPS_RANGE``).
+    The CRC is not looked at.
+    """
+    problems = []
+    for name, blk, (lo, hi) in (("fast", mp.fast, MP_FAST_COUNTS_PER_DPS_RANGE),
+                                ("slow", mp.slow, MP_SLOW_COUNTS_PER_DPS_RANGE)):
+        if blk.degrees_div_6 <= 0:
+            problems.append(f"{name} block has a zero degree factor")
+            continue
+        zero, cpd = blk.zero14(), blk.counts_per_dps()
+        for axis, z, c in zip(("x (pitch)", "y (roll)", "z (yaw)"), zero, cpd):
+            if abs(z - _MID_SCALE) > MP_ZERO_TOLERANCE:
+                problems.append(f"{name} {axis} zero {z:.0f} is not within {MP_ZERO_TOLERANCE:.0f} of {_MID_SCALE:.0f}")
+            if not lo <= c <= hi:
+                problems.append(f"{name} {axis} scale {c:.2f} counts per deg/s is not in [{lo:.2f}, {hi:.2f}]")
+    return problems
+
+
+def judge_motionplus(mp: MotionPlusCalibration) -> tuple[bool, str]:
+    """``(use it, warning)`` for a parsed MotionPlus block: implausible values are refused (CRC or not);
+    plausible values are used, a CRC mismatch only warned about. ``warning`` is "" for a clean block."""
+    problems = motionplus_problems(mp)
+    if problems:
+        crc = "fails its CRC and " if not mp.crc_ok else ""
+        return False, f"{crc}has implausible values ({'; '.join(problems)})"
+    if not mp.crc_ok:
+        return True, ("crc mismatch (the CRC rule is not confirmed on real remotes); its values are plausible, "
+                      "so it is used")
+    return True, ""
 
 
 def device_calibration_from_bytes(accel_bytes: bytes, motionplus_bytes: bytes | None) -> tuple[
@@ -64,10 +119,10 @@ def device_calibration_from_bytes(accel_bytes: bytes, motionplus_bytes: bytes | 
         The device's, or ``DEFAULT_ACCEL_CALIBRATION`` when it fails its checksum or has a
         non-positive gain.
     motionplus : MotionPlusCalibration or None
-        The device's, ``DEFAULT_MOTIONPLUS_CALIBRATION`` when it fails its CRC or is not sane,
-        None when absent.
+        The device's when its values are plausible (:func:`motionplus_problems`; a CRC mismatch
+        alone only warns), ``DEFAULT_MOTIONPLUS_CALIBRATION`` when they are not, None when absent.
     warnings : list of str
-        One per fallback, saying why.
+        One per fallback or CRC mismatch, saying why.
     """
     warnings = []
     try:
@@ -83,10 +138,12 @@ def device_calibration_from_bytes(accel_bytes: bytes, motionplus_bytes: bytes | 
     if motionplus_bytes is not None and any(bytes(motionplus_bytes)):
         try:
             mp = MotionPlusCalibration.from_bytes(bytes(motionplus_bytes))
-            if not mp.valid:
-                why = "fails its CRC" if not mp.crc_ok else "has a zero degree factor or non-positive scale"
+            use, why = judge_motionplus(mp)
+            if not use:
                 warnings.append(f"MotionPlus calibration {why}; using the documented defaults")
                 mp = DEFAULT_MOTIONPLUS_CALIBRATION
+            elif why:
+                warnings.append(f"MotionPlus calibration: {why}")
         except ValueError as exc:
             warnings.append(f"MotionPlus calibration unreadable ({exc}); using the documented defaults")
             mp = DEFAULT_MOTIONPLUS_CALIBRATION
@@ -426,13 +483,16 @@ class ImuCalibrator:
                                accel_source: str = "eeprom") -> list[str]:
         """Use a remote's reported calibration (judged by :func:`device_calibration_from_bytes`); returns warnings.
 
-        The same calibration again (a reconnection) keeps the bias. A different MotionPlus
+        The same calibration again (a reconnection, a MotionPlus unplugged — ``motionplus_bytes``
+        None — and plugged back) keeps the bias. A different MotionPlus
         calibration invalidates a bias measured through the old one (its zero levels differ),
         so the bias is dropped and a new window started; a window in progress restarts.
         """
         old_mp = self.motionplus_cal
         self.accel_cal, mp, self.warnings_ = device_calibration_from_bytes(accel_bytes, motionplus_bytes)
-        self.motionplus_cal = mp if mp is not None else DEFAULT_MOTIONPLUS_CALIBRATION
+        # No MotionPlus now (unplugged): no gyro data to convert; keep the last block so that the same
+        # MotionPlus plugged back keeps its bias and only a different block drops it.
+        self.motionplus_cal = mp if mp is not None else old_mp
         if self.motionplus_cal != old_mp:
             if self.bias_ is not None:
                 self.bias_ = self.bias_std_ = self.bias_time_ = None

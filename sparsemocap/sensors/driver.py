@@ -18,7 +18,9 @@ Start-up (``../shared/WIIMOTE.md``), in this order, each step waiting for its re
    ``04 A4 00 FA``, else none (accelerometer only);
 5. ``17 04 A6 00 20 00 20`` the 32-byte MotionPlus calibration, read while it is still
    at its documented address (before activation; an already active one is read at
-   ``04 A4 00 20``); a failed CRC or read error → documented defaults + warning;
+   ``04 A4 00 20``); a failed CRC with plausible values → used, with a warning (our CRC
+   rule is unconfirmed on real remotes); implausible values or a read error → documented
+   defaults + warning;
 6. ``16 04 A6 00 F0 01 55`` initialise, ``16 04 A6 00 FE 01 04`` activate; wait for the
    status report that says the extension is connected, then check the active id at
    ``04 A4 00 FA``;
@@ -40,6 +42,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 from sparsemocap.sensors import reports as R
+from sparsemocap.sensors.calibration import judge_motionplus
 from sparsemocap.sensors.wiimote import (DEFAULT_ACCEL_CALIBRATION, DEFAULT_MOTIONPLUS_CALIBRATION, AccelCalibration,
                                          MotionPlusCalibration)
 
@@ -257,6 +260,7 @@ class WiimoteDriver:
         self._recent: list[float] = []
         self._next_status_request = float("inf")
         self._changed = True
+        self._cal_changed = False
         self._stream_warning = ""
         self._logged: set[str] = set()
 
@@ -264,6 +268,17 @@ class WiimoteDriver:
     def take_status_change(self) -> bool:
         """True once after any change of ``status`` worth publishing (connection, MotionPlus, battery, warning)."""
         changed, self._changed = self._changed, False
+        return changed
+
+    def take_calibration_change(self) -> bool:
+        """True once, while connected, after ``calibration`` or the MotionPlus presence changed.
+
+        That is every (re)connection, a MotionPlus re-initialised mid-stream (perhaps another one,
+        with another block) and a MotionPlus unplugged; what ``device_calibration`` republishes.
+        """
+        if not self.status.connected:
+            return False
+        changed, self._cal_changed = self._cal_changed, False
         return changed
 
     def connect(self) -> bool:
@@ -292,6 +307,7 @@ class WiimoteDriver:
         self._recent.clear()
         self._next_status_request = self.clock() + self.status_period_s if self.status_period_s > 0 else float("inf")
         self._changed = True
+        self._cal_changed = True
         self._log("info", f"connected to {self.status.device_id or 'the remote'}: MotionPlus "
                           f"{'active (' + self.status.motionplus_kind + ')' if self.status.motionplus_active else 'absent'}, "
                           f"calibration {self.status.calibration_source}")
@@ -510,7 +526,7 @@ class WiimoteDriver:
                     cal.warnings.append(f"unknown extension id {ident.hex(' ')} at 0x04A600FA; running accelerometer only")
                 cal.motionplus, cal.motionplus_bytes, cal.motionplus_source = None, bytes(32), "none"
                 self._refresh_calibration_status()
-                self._changed = True
+                self._changed = self._cal_changed = True
                 return
         st.motionplus_present = True
         self._read_motionplus_calibration(_ADDR_ACTIVE_MP_CAL if already_active else R.ADDR_MP_CAL)
@@ -531,9 +547,15 @@ class WiimoteDriver:
             cal.warnings.append(f"MotionPlus did not identify as active at 0x04A400FA "
                                 f"({'error ' + str(err) if err else ident.hex(' ')}); running accelerometer only")
         self._refresh_calibration_status()
-        self._changed = True
+        self._changed = self._cal_changed = True
 
     def _read_motionplus_calibration(self, address: int) -> None:
+        """Read and judge the 32-byte block (:func:`~sparsemocap.sensors.calibration.judge_motionplus`).
+
+        Plausible values are used even when the CRC fails (our CRC rule is unconfirmed on real
+        remotes): source ``"device (crc mismatch)"`` and a warning. A read error or implausible
+        values fall back to the documented defaults.
+        """
         cal = self.calibration
         err, data = self._read_mem(address, 32)
         problem = ""
@@ -541,12 +563,14 @@ class WiimoteDriver:
             problem = f"read at {address:#010x} failed (error {err})"
         else:
             mp = MotionPlusCalibration.from_bytes(data)
-            if not mp.crc_ok:
-                problem = "block fails its CRC"
-            elif not mp.valid:
-                problem = "block has a zero degree factor or non-positive scale"
+            use, why = judge_motionplus(mp)
+            if not use:
+                problem = f"block {why}"
             else:
-                cal.motionplus, cal.motionplus_bytes, cal.motionplus_source = mp, bytes(data), "device"
+                cal.motionplus, cal.motionplus_bytes = mp, bytes(data)
+                cal.motionplus_source = "device" if mp.crc_ok else "device (crc mismatch)"
+                if why:
+                    cal.warnings.append(f"MotionPlus calibration: block {why}")
         if problem:
             cal.motionplus = DEFAULT_MOTIONPLUS_CALIBRATION
             cal.motionplus_bytes = DEFAULT_MOTIONPLUS_CALIBRATION.to_bytes()
@@ -579,7 +603,9 @@ class WiimoteDriver:
             self._stream_warning = ""
             self._init_motionplus()
         else:
-            self.status.motionplus_active = False
+            self.status.motionplus_active = self.status.motionplus_present = False
+            self.status.motionplus_kind = ""
+            self._cal_changed = True  # device_calibration says the MotionPlus is gone
             self._stream_warning = "MotionPlus unplugged (or deactivated); running accelerometer only"
             self._log("warning", self._stream_warning)
             self._refresh_calibration_status()
@@ -630,8 +656,9 @@ def virtual_remote(trial: str, site: str, seed: int = 0, faults=None, paced: boo
     """A ``VirtualWiimote`` streaming CMU ``trial`` at sensor ``site``, after ``rest_s`` s lying still.
 
     The rest comes first so the calibrator can measure the gyro bias, as with a real remote
-    put down on a table before it is strapped on. ``trial="still"`` streams only the rest
-    (``rest_s`` seconds, at least 1). Sites and the device model come from
+    put down on a table before it is strapped on; with ``loop`` only the trial is replayed
+    after it (the rest plays once). ``trial="still"`` streams only the rest (``rest_s``
+    seconds, at least 1; looped whole). Sites and the device model come from
     ``config/sensors.yaml`` (or ``sensors_config``).
 
     Raises
@@ -650,6 +677,7 @@ def virtual_remote(trial: str, site: str, seed: int = 0, faults=None, paced: boo
     if site not in by_name:
         raise ValueError(f"unknown sensor site {site!r}; expected one of {sorted(by_name)}")
     rate = 120.0
+    loop_from = 0.0
     if trial == "still":
         sig = rest_signals(max(rest_s, 1.0), rate, site)
     else:
@@ -664,7 +692,8 @@ def virtual_remote(trial: str, site: str, seed: int = 0, faults=None, paced: boo
             sig = SensorSignals(np.concatenate([rest.times, motion.times + shift]),
                                 np.concatenate([rest.accel, motion.accel]), np.concatenate([rest.gyro, motion.gyro]),
                                 (site,), rate, dict(motion.meta))
+            loop_from = float(shift)  # replays start at the trial, not at the rest
         else:
             sig = motion
     return VirtualWiimote(sig, site, seed=seed, faults=faults, paced=paced, buttons=buttons,
-                          params=cfg["wiimote"], loop=loop)
+                          params=cfg["wiimote"], loop=loop, loop_from=loop_from)

@@ -128,7 +128,10 @@ class VirtualWiimote:
     params : WiimoteParams or dict, optional
         Device model parameters.
     loop : bool, default=True
-        Replay the signals from the start when they end (a remote keeps running).
+        Replay the signals when they end (a remote keeps running).
+    loop_from : float, default=0.0
+        Signal time (s from the first sample) each replay starts at: the part before it plays
+        only once (``virtual_remote`` puts its rest there, so only the trial is replayed).
 
     Attributes
     ----------
@@ -141,7 +144,7 @@ class VirtualWiimote:
     """
 
     def __init__(self, source, site: str | None = None, seed: int = 0, faults=None, paced: bool = True,
-                 buttons=(), params=None, loop: bool = True, serial: str | None = None):
+                 buttons=(), params=None, loop: bool = True, serial: str | None = None, loop_from: float = 0.0):
         self.faults = faults if isinstance(faults, Faults) else Faults.from_dict(faults)
         self.model = WiimoteModel(params, seed)
         if isinstance(source, WiimoteSamples):
@@ -183,6 +186,13 @@ class VirtualWiimote:
         self._next_k = 0
         self._period = float(np.median(np.diff(self.samples.times))) if len(self.samples) > 1 else 0.01
         self._span = float(self.samples.times[-1] - self.samples.times[0]) + self._period
+        rel = self.samples.times - self.samples.times[0]
+        if not 0.0 <= float(loop_from) < self._span:
+            raise ValueError(f"The 'loop_from' parameter of VirtualWiimote must be in [0, {self._span:.3f}) s "
+                             f"(the signals' length). Got {loop_from!r} instead.")
+        self.loop_from = float(loop_from)
+        self._loop_k = min(int(np.searchsorted(rel, self.loop_from - 1e-9)), len(self.samples) - 1)
+        self._loop_span = float(self.samples.times[-1] - self.samples.times[self._loop_k]) + self._period
         self._state = _State()
         cal = self.model.calibration
         self._eeprom = bytearray(0x1700)
@@ -250,7 +260,7 @@ class VirtualWiimote:
     def truth(self) -> SensorSignals:
         """The ideal SI signals of every data report actually sent, at the device times they were sampled."""
         sent = [r for r in self.stream if r.sent]
-        idx = np.array([r.index % len(self.samples) for r in sent], dtype=int)
+        idx = np.array([self._index(r.index) for r in sent], dtype=int)
         t = np.array([r.time for r in sent], dtype=float)
         a = self.samples.truth_accel[idx][:, None] if len(idx) else np.zeros((0, 1, 3))
         g = self.samples.truth_gyro[idx][:, None] if len(idx) else np.zeros((0, 1, 3))
@@ -294,9 +304,19 @@ class VirtualWiimote:
                 w |= word
         return w
 
+    def _index(self, k: int) -> int:
+        """Index into ``samples`` of unwrapped sample ``k``: the first pass whole, replays from ``_loop_k``."""
+        n = len(self.samples)
+        return k if k < n else self._loop_k + (k - n) % (n - self._loop_k)
+
     def _sample_time(self, k: int) -> float:
         n = len(self.samples)
-        return float(self.samples.times[k % n] - self.samples.times[0]) + (k // n) * self._span
+        times = self.samples.times
+        if k < n:
+            return float(times[k] - times[0])
+        m, r = divmod(k - n, n - self._loop_k)
+        i = self._loop_k + r
+        return self._span + m * self._loop_span + float(times[i] - times[self._loop_k])
 
     def _streaming(self) -> bool:
         s = self._state
@@ -418,8 +438,7 @@ class VirtualWiimote:
 
     # streaming
     def _data_report(self, k: int, t: float) -> bytes:
-        n = len(self.samples)
-        i = k % n
+        i = self._index(k)
         s = self._state
         mp = b""
         if s.mp_active:

@@ -152,8 +152,11 @@ def test_bad_calibration_bytes_fall_back_to_defaults_with_a_warning():
     assert np.all(np.isfinite(s.gyro)) and np.all(np.isfinite(s.accel))
     # a corrupted MotionPlus CRC
     good_mp = DEFAULT_MOTIONPLUS_CALIBRATION
+    # a corrupted MotionPlus CRC with plausible values: used, with a warning (the CRC rule is unconfirmed)
     _, mp, warnings = device_calibration_from_bytes(good_acc.to_eeprom(), good_mp.to_bytes(corrupt=True))
-    assert mp is DEFAULT_MOTIONPLUS_CALIBRATION and "CRC" in warnings[0]
+    assert not mp.crc_ok and "crc mismatch" in warnings[0]
+    assert (mp.fast.zero, mp.fast.scale, mp.slow.zero, mp.slow.scale) == (good_mp.fast.zero, good_mp.fast.scale,
+                                                                          good_mp.slow.zero, good_mp.slow.scale)
     _, mp, warnings = device_calibration_from_bytes(good_acc.to_eeprom(), good_mp.to_bytes())
     assert mp.valid and warnings == []
 

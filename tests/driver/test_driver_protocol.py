@@ -139,9 +139,12 @@ def test_bad_device_calibration():
     d = make_driver(dev)
     assert d.connect()
     assert d.calibration.accel_source == "eeprom_copy"  # the copy at 0x20 is good
-    assert d.calibration.motionplus_source == "default"
-    assert "checksum" in d.status.warning and "CRC" in d.status.warning
-    assert d.status.calibration_source == "accel:eeprom_copy motionplus:default"
+    # the MotionPlus block fails only its CRC (our rule, unconfirmed on real remotes): its plausible values are used
+    assert d.calibration.motionplus_source == "device (crc mismatch)"
+    used, stored = d.calibration.motionplus, dev.model.calibration.motionplus
+    assert (used.fast.zero, used.fast.scale, used.slow.scale) == (stored.fast.zero, stored.fast.scale, stored.slow.scale)
+    assert "checksum" in d.status.warning and "crc mismatch" in d.status.warning
+    assert d.status.calibration_source == "accel:eeprom_copy motionplus:device (crc mismatch)"
 
 
 class CountingDevice:

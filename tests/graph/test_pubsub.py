@@ -209,6 +209,14 @@ def test_a_trial_that_is_not_there_is_a_configuration_error(procs, executable):
     assert "parameter 'trial'" in err and "trial 99_99 not found" in err and "Traceback" not in err
 
 
+def test_a_collector_that_could_not_save_its_take_does_not_start(procs):
+    """The output is checked at start-up (exit 78), not after a whole imitation session."""
+    p = procs.run("run", "collector", "--ros-args", "-p", "trial:=02_02", "-p", "out:=/proc/no/such/c.npz")
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 78, err
+    assert "parameter 'out'" in err and "/proc/no/such" in err and "Traceback" not in err
+
+
 def test_params_file_type_error_exit_78(procs, tmp_path):
     f = tmp_path / "talker.yaml"
     f.write_text("/**:\n  ros__parameters:\n    count: 2.5\n")

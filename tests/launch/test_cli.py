@@ -28,6 +28,15 @@ def launch_file(tmp_path, monkeypatch):
     return path
 
 
+def test_launch_arguments_may_follow_the_options(launch_file, capsys):
+    """`launch FILE --print site:=x`: the name:=value pairs after an option are launch arguments too."""
+    assert main(["launch", str(launch_file), "trial:=02_03", "--print", "site:=left_wrist"]) == 0
+    assert "/left_wrist/drv  (node 'talker'," in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exc:  # an unknown option is still refused
+        main(["launch", str(launch_file), "--print", "--bogus", "site:=left_wrist"])
+    assert exc.value.code == 2 and "unrecognized arguments: --bogus" in capsys.readouterr().err
+
+
 def test_show_args_lists_names_defaults_choices(launch_file, capsys):
     assert main(["launch", "--show-args", str(launch_file)]) == 0
     out = capsys.readouterr().out

@@ -283,3 +283,18 @@ def test_stamp_guard_refuses_stray_stamps_and_follows_a_clock_that_moved():
     assert g.check(11 * s, 10 * s, 10 * s) is None                   # a good stamp ends the run
     assert [g.check(t * s, 11 * s) for t in (100, 101, 102)] == ["jump ahead", "jump ahead", "resync"]
     assert g.check(103 * s, 102 * s) is None
+
+
+def test_a_field_marked_not_measured_is_nan_never_zero():
+    """sensor_msgs/Imu: covariance[0] = -1 means "not measured" (a remote without MotionPlus): its zeros are
+    not a still wrist."""
+    from sparsemocap.pipeline.messages import imu_arrays, imu_message
+
+    msg = imu_message(1, "left_wrist", [0.0, 9.8, 0.0], [0.0, 0.0, 0.0])
+    accel, gyro = imu_arrays(msg)
+    assert np.isfinite(gyro).all() and np.allclose(accel, [0.0, 9.8, 0.0])
+    msg.angular_velocity_covariance[0] = -1.0
+    accel, gyro = imu_arrays(msg)
+    assert np.isnan(gyro).all() and np.allclose(accel, [0.0, 9.8, 0.0])
+    al = stream.SiteAligner(("left_wrist",), 60.0)
+    assert al.push("left_wrist", 1, accel, gyro) is None and al.rejected["left_wrist"]["non-finite"] == 1
