@@ -21,6 +21,7 @@
     battery_period_s: 10.0    # battery status requests while streaming
     backoff_initial_s: 0.2    # first reconnection delay; doubles per failure
     backoff_max_s: 5.0        # longest reconnection delay
+    silence_timeout_s: 0.5    # no data reports this long: status warns, the report mode is re-sent (then at most every 2 s)
 
 # hidapi: one remote per site (Bluetooth addresses as `wiimote scan` prints them).
 /left_wrist/wiimote_driver:

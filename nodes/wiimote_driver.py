@@ -30,6 +30,7 @@ from sparsemocap.graph.params import ParameterError
 from sparsemocap.graph.qos import QoSProfile, qos_profile_latched, qos_profile_sensor_data
 from sparsemocap.msgs import get_message_class
 from sparsemocap.sensors.driver import WiimoteDriver, button_changes, open_hidapi, site_leds, virtual_remote
+from sparsemocap.sensors.hid import Faults
 
 WiimoteRaw = get_message_class("sparsemocap_msgs/msg/WiimoteRaw")
 ButtonEvent = get_message_class("sparsemocap_msgs/msg/ButtonEvent")
@@ -37,6 +38,11 @@ WiimoteStatus = get_message_class("sparsemocap_msgs/msg/WiimoteStatus")
 DeviceCalibration = get_message_class("sparsemocap_msgs/msg/DeviceCalibration")
 Header = get_message_class("std_msgs/msg/Header")
 Time = get_message_class("builtin_interfaces/msg/Time")
+
+
+def _finite(v) -> bool:
+    return math.isfinite(v)
+
 
 SITES = ("left_wrist", "right_wrist", "left_ankle", "right_ankle")
 BACKENDS = ("virtual", "hidapi")
@@ -71,13 +77,28 @@ class WiimoteDriverNode(Node):
         battery_period_s = self.declare_parameter("battery_period_s", 10.0, "battery status request period, s")
         backoff_initial_s = self.declare_parameter("backoff_initial_s", 0.2, "first reconnection delay, s")
         backoff_max_s = self.declare_parameter("backoff_max_s", 5.0, "longest reconnection delay, s")
+        silence_s = self.declare_parameter("silence_timeout_s", 0.5, "no data reports this long: warn, re-send the mode, s")
+        # (parameter, value, ok, expected): refused at start-up (ParameterError, exit 78: not respawned)
+        checks = [("leds", leds, 0 <= leds <= 15, "an int in the range [0, 15] (bit 0 = LED 1; 0 = by site)"),
+                  ("poll_period_s", poll_period_s, _finite(poll_period_s) and poll_period_s > 0, "a float > 0"),
+                  ("max_reports_per_tick", self.max_reports, self.max_reports >= 1, "an int >= 1"),
+                  ("status_period_s", status_period_s, _finite(status_period_s) and status_period_s > 0, "a float > 0"),
+                  ("battery_period_s", battery_period_s, _finite(battery_period_s) and battery_period_s >= 0,
+                   "a float >= 0 (0 = never)"),
+                  ("backoff_initial_s", backoff_initial_s, _finite(backoff_initial_s) and backoff_initial_s > 0,
+                   "a float > 0"),
+                  ("backoff_max_s", backoff_max_s, _finite(backoff_max_s) and backoff_max_s >= backoff_initial_s,
+                   f"a float >= backoff_initial_s ({backoff_initial_s!r})"),
+                  ("silence_timeout_s", silence_s, _finite(silence_s) and silence_s > 0, "a float > 0"),
+                  ("rest_s", rest_s, _finite(rest_s) and rest_s >= 0, "a float >= 0"),
+                  ("seed", seed, seed >= 0, "an int >= 0")]
+        for name, value, ok, expected in checks:
+            if not ok:
+                raise ParameterError(f"node '{fqn}': parameter '{name}' must be {expected}. Got {value!r} instead.")
         if backend not in BACKENDS:
             raise ParameterError(f"node '{fqn}': parameter 'backend' must be one of {list(BACKENDS)}. Got {backend!r} instead.")
         if self.site not in SITES and backend == "virtual":
             raise ParameterError(f"node '{fqn}': parameter 'site' must be one of {list(SITES)}. Got {self.site!r} instead.")
-        if not poll_period_s > 0 or self.max_reports < 1:
-            raise ParameterError(f"node '{fqn}': parameters 'poll_period_s' must be > 0 and 'max_reports_per_tick' >= 1. "
-                                 f"Got {poll_period_s!r}, {self.max_reports!r} instead.")
         try:
             fault_map = yaml.safe_load(faults) if faults else {}
             script = yaml.safe_load(presses) if presses else []
@@ -85,6 +106,10 @@ class WiimoteDriverNode(Node):
                 raise ValueError("expected a mapping for 'faults' and a list for 'buttons'")
         except (yaml.YAMLError, ValueError) as exc:
             raise ParameterError(f"node '{fqn}': parameters 'faults'/'buttons' do not parse: {exc}") from None
+        try:
+            Faults.from_dict(fault_map)
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f"node '{fqn}': parameter 'faults': {exc}") from None
         log = self.get_logger()
         site_index = SITES.index(self.site) if self.site in SITES else 0
         if backend == "virtual":
@@ -108,6 +133,7 @@ class WiimoteDriverNode(Node):
                 return open_hidapi(device, site_index)
         self.driver = WiimoteDriver(open_device, leds=leds or site_leds(site_index), backoff_initial_s=backoff_initial_s,
                                     backoff_max_s=backoff_max_s, status_period_s=battery_period_s,
+                                    silence_timeout_s=silence_s,
                                     log=lambda level, msg: getattr(log, level)("%s", msg))
         self.raw_pub = self.create_publisher(WiimoteRaw, "raw", qos_profile_sensor_data)
         self.button_pub = self.create_publisher(ButtonEvent, "buttons", QoSProfile(depth=50))

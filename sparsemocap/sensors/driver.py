@@ -30,13 +30,18 @@ Error 8 (bad address, e.g. a flaky link) is retried ``read_retries`` times befor
 step falls back. Streaming: every status report (an extension plugged or unplugged,
 or our periodic battery request) is followed by the mode again, and an extension
 change re-runs the MotionPlus steps. Undecodable or unknown reports are counted
-(``status.garbage``) and skipped. Any ``OSError`` marks the remote disconnected;
+(``status.garbage``) and skipped. A silence watchdog (``silence_timeout_s``, 0.5 s) warns
+when no data report arrives while connected, lets ``report_rate_hz`` decay and re-sends
+``12 04 35`` with back-off until data flow again. Every change of the calibration or of the
+MotionPlus presence is flagged for republishing (:meth:`WiimoteDriver.take_calibration_change`).
+Any ``OSError`` marks the remote disconnected;
 :meth:`WiimoteDriver.poll` retries with exponential back-off and redoes the whole
 start-up on return.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -184,6 +189,35 @@ def open_hidapi(device: str = "", index: int = 0):
     return dev
 
 
+def _is_real(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+#: ``name: (check, expected)`` of WiimoteDriver's arguments (one message template for all).
+_CONSTRAINTS = {
+    "leds": (lambda v: isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 15, "an int in the range [0, 15] (bit 0 = LED 1)"),
+    "nominal_rate_hz": (lambda v: _is_real(v) and v > 0, "a float > 0"),
+    "reply_timeout_s": (lambda v: _is_real(v) and v > 0, "a float > 0"),
+    "activate_timeout_s": (lambda v: _is_real(v) and v > 0, "a float > 0"),
+    "read_retries": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0, "an int >= 0"),
+    "backoff_initial_s": (lambda v: _is_real(v) and v > 0, "a float > 0"),
+    "backoff_max_s": (lambda v: _is_real(v) and v > 0, "a float > 0"),
+    "status_period_s": (lambda v: _is_real(v) and v >= 0, "a float >= 0 (0 = never)"),
+    "silence_timeout_s": (lambda v: _is_real(v) and v > 0, "a float > 0"),
+}
+
+
+def _check_args(**kw) -> None:
+    """Raise ``ValueError`` (sklearn's template) for the first argument outside its range."""
+    for name, value in kw.items():
+        ok, expected = _CONSTRAINTS[name]
+        if not ok(value):
+            raise ValueError(f"The '{name}' parameter of WiimoteDriver must be {expected}. Got {value!r} instead.")
+    if kw["backoff_max_s"] < kw["backoff_initial_s"]:
+        raise ValueError(f"The 'backoff_max_s' parameter of WiimoteDriver must be >= backoff_initial_s "
+                         f"({kw['backoff_initial_s']!r}). Got {kw['backoff_max_s']!r} instead.")
+
+
 def _is_tr(dev) -> bool:
     """A Wii Remote Plus (RVL-CNT-01-TR, product 0x0330: MotionPlus built in)?"""
     if getattr(dev, "product_id", None) == 0x0330:
@@ -203,7 +237,7 @@ class WiimoteDriver:
         ``open_device() -> device``: opens (or re-opens) the remote; raises ``OSError``
         when it cannot be reached. Called again on every reconnection attempt.
     leds : int, default=1
-        Player LEDs to light (bit 0 = LED 1).
+        Player LEDs to light (bit 0 = LED 1), 0..15.
     nominal_rate_hz : float, default=100.0
         Continuous-mode report rate, for the drop estimate.
     reply_timeout_s : float, default=1.0
@@ -216,6 +250,11 @@ class WiimoteDriver:
         Reconnection back-off: doubles after each failed attempt up to the maximum.
     status_period_s : float, default=10.0
         Period of battery status requests while streaming (0 = never).
+    silence_timeout_s : float, default=0.5
+        Silence watchdog: after this long connected without a data report, ``status.warning``
+        says so, ``report_rate_hz`` decays (the silence counts in its window) and the
+        report-mode request (``12 04 35``) is re-sent, first at once, then with back-off
+        doubling up to ``backoff_max_s``. The first data report clears the warning.
     clock : callable, default=time.monotonic
         Seconds; used for back-off, timeouts and (without a device clock) sample times.
     log : callable, optional
@@ -233,13 +272,13 @@ class WiimoteDriver:
     def __init__(self, open_device: Callable[[], object], leds: int = 1, nominal_rate_hz: float = 100.0,
                  reply_timeout_s: float = 1.0, activate_timeout_s: float = 1.0, read_retries: int = 3,
                  backoff_initial_s: float = 0.2, backoff_max_s: float = 5.0, status_period_s: float = 10.0,
-                 clock: Callable[[], float] = time.monotonic, log: Callable[[str, str], None] | None = None):
-        if not nominal_rate_hz > 0:
-            raise ValueError(f"The 'nominal_rate_hz' parameter of WiimoteDriver must be > 0. Got {nominal_rate_hz!r} instead.")
-        if not 0 < backoff_initial_s <= backoff_max_s:
-            raise ValueError(f"WiimoteDriver needs 0 < backoff_initial_s <= backoff_max_s; got {backoff_initial_s!r}, {backoff_max_s!r}")
+                 silence_timeout_s: float = 0.5, clock: Callable[[], float] = time.monotonic, log: Callable[[str, str], None] | None = None):
+        _check_args(leds=leds, nominal_rate_hz=nominal_rate_hz, reply_timeout_s=reply_timeout_s,
+                    activate_timeout_s=activate_timeout_s, read_retries=read_retries,
+                    backoff_initial_s=backoff_initial_s, backoff_max_s=backoff_max_s, status_period_s=status_period_s,
+                    silence_timeout_s=silence_timeout_s)
         self.open_device = open_device
-        self.leds = int(leds) & 0x0F
+        self.leds = int(leds)
         self.period = 1.0 / float(nominal_rate_hz)
         self.reply_timeout_s = float(reply_timeout_s)
         self.activate_timeout_s = float(activate_timeout_s)
@@ -247,6 +286,7 @@ class WiimoteDriver:
         self.backoff_initial_s = float(backoff_initial_s)
         self.backoff_max_s = float(backoff_max_s)
         self.status_period_s = float(status_period_s)
+        self.silence_timeout_s = float(silence_timeout_s)
         self.clock = clock
         self._log = log or (lambda level, msg: None)
         self.status = DriverStatus()
@@ -262,6 +302,10 @@ class WiimoteDriver:
         self._changed = True
         self._cal_changed = False
         self._stream_warning = ""
+        self._silence_warning = ""
+        self._last_data = float("-inf")  # host clock of the last data report
+        self._mode_retry_s = self.silence_timeout_s
+        self._next_mode_resend = float("inf")
         self._logged: set[str] = set()
 
     # ------------------------------------------------------------------ public
@@ -306,6 +350,8 @@ class WiimoteDriver:
         self._last_t = None
         self._recent.clear()
         self._next_status_request = self.clock() + self.status_period_s if self.status_period_s > 0 else float("inf")
+        self._last_data = self.clock()
+        self._mode_retry_s = self.silence_timeout_s
         self._changed = True
         self._cal_changed = True
         self._log("info", f"connected to {self.status.device_id or 'the remote'}: MotionPlus "
@@ -335,9 +381,44 @@ class WiimoteDriver:
                 s = self._handle_stream_report(bytes(raw))
                 if s is not None:
                     out.append(s)
+            self._watch_silence(bool(out))
         except OSError as exc:
             self._lost(f"link lost: {exc}")
         return out
+
+    def _watch_silence(self, got_data: bool) -> None:
+        """The silence watchdog (see ``silence_timeout_s``); runs after every poll while connected."""
+        now = self.clock()
+        if got_data:
+            self._last_data = now
+            self._mode_retry_s = self.silence_timeout_s
+            if self._silence_warning:
+                self._silence_warning = ""
+                self._log("info", "data reports resumed")
+                self._refresh_calibration_status()
+                self._changed = True
+            return
+        silence = now - self._last_data
+        if silence < self.silence_timeout_s:
+            return
+        if not self._silence_warning:
+            self._silence_warning = (f"no data reports for more than {self.silence_timeout_s:g} s; "
+                                     f"re-sending the report mode")
+            self._log("warning", self._silence_warning)
+            self._next_mode_resend = now
+            self._refresh_calibration_status()
+            self._changed = True
+        # the rate decays: the silence so far counts in the averaging window
+        n = len(self._recent)
+        span = (self._recent[-1] - self._recent[0]) if n >= 2 else 0.0
+        self.status.report_rate_hz = (n - 1) / (span + silence) if n >= 2 else 0.0
+        if now >= self._next_mode_resend:
+            self._set_mode()
+            self._next_mode_resend = now + self._mode_retry_s
+            # doubling, but never more than 2 s apart: a remote that only needs the request again (it missed a
+            # status report) should not wait out a reconnection back-off in a long silence
+            cap = max(self.silence_timeout_s, min(self.backoff_max_s, 2.0))
+            self._mode_retry_s = min(2.0 * self._mode_retry_s, cap)
 
     def reset(self, why: str) -> None:
         """Drop the link as if it had been lost (e.g. after an unexpected error): reconnect with back-off."""
@@ -446,7 +527,7 @@ class WiimoteDriver:
         st.device_id = self._device_id(dev)
         st.motionplus_present = st.motionplus_active = False
         st.motionplus_kind = ""
-        self._stream_warning = ""
+        self._stream_warning = self._silence_warning = ""
         self._logged: set[str] = set()
         self._write(R.build_status_request())
         self._await(lambda r: isinstance(r, R.Status), self.reply_timeout_s, "status report")
@@ -498,7 +579,7 @@ class WiimoteDriver:
         if cal.motionplus_source != "none":
             parts.append(f"motionplus:{cal.motionplus_source}")
         self.status.calibration_source = " ".join(parts)
-        warnings = list(cal.warnings) + ([self._stream_warning] if self._stream_warning else [])
+        warnings = list(cal.warnings) + [w for w in (self._stream_warning, self._silence_warning) if w]
         self.status.warning = "; ".join(warnings)
         for w in cal.warnings:
             if w not in self._logged:

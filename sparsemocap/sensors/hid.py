@@ -80,9 +80,36 @@ class Faults:
         unknown = sorted(set(d) - known)
         if unknown:
             raise ValueError(f"faults: unknown switch(es) {unknown}; expected some of {sorted(known)}")
+        for name in ("no_motionplus", "tr", "bad_accel_cal", "bad_motionplus_cal"):
+            if name in d and not isinstance(d[name], bool):
+                raise ValueError(_fault_message(name, "a bool (true or false)", d[name]))
+        for name in ("read_error_prob", "drop_prob", "garbage_prob"):
+            if name in d and not (_is_number(d[name]) and 0.0 <= d[name] <= 1.0):
+                raise ValueError(_fault_message(name, "a probability in the range [0, 1]", d[name]))
+        if "reconnect_after" in d and not (_is_number(d["reconnect_after"]) and d["reconnect_after"] >= 0):
+            raise ValueError(_fault_message("reconnect_after", "a number of seconds >= 0", d["reconnect_after"]))
+        if d.get("disconnect_at") is not None and not (_is_number(d["disconnect_at"]) and d["disconnect_at"] >= 0):
+            raise ValueError(_fault_message("disconnect_at", "a device time in seconds >= 0 (or null: never)",
+                                            d["disconnect_at"]))
         if "read_error_addresses" in d:
-            d["read_error_addresses"] = tuple(int(a) for a in d["read_error_addresses"])
+            addrs = d["read_error_addresses"]
+            if not isinstance(addrs, (list, tuple)) or not all(isinstance(a, int) and not isinstance(a, bool)
+                                                               and 0 <= a <= 0xFFFFFFFF for a in addrs):
+                raise ValueError(_fault_message("read_error_addresses", "a list of addresses (ints in [0, 0xFFFFFFFF])",
+                                                addrs))
+            d["read_error_addresses"] = tuple(int(a) for a in addrs)
+        for name in ("read_error_prob", "drop_prob", "garbage_prob", "reconnect_after", "disconnect_at"):
+            if d.get(name) is not None:
+                d[name] = float(d[name])
         return cls(**d)
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+
+
+def _fault_message(name: str, expected: str, got) -> str:
+    return f"The '{name}' fault of VirtualWiimote must be {expected}. Got {got!r} instead."
 
 
 @dataclass

@@ -195,3 +195,18 @@ def test_same_calibration_keeps_the_bias_a_different_one_drops_it():
     assert not cal.rest.collecting
     cal.set_device_calibration(acc, DEFAULT_MOTIONPLUS_CALIBRATION.to_bytes())  # another remote's zero levels
     assert cal.bias_ is None and cal.rest.collecting
+
+
+def test_unplugged_motionplus_keeps_the_bias_for_the_same_block_plugged_back():
+    dev = VirtualWiimote(still(3.0), seed=8, paced=False, loop=False)
+    cal = ImuCalibrator(RestCalibrator(warmup=20, window=100))
+    cal.recalibrate()
+    _run(dev, cal)
+    bias = cal.bias_.copy()
+    acc, block = dev.model.calibration.accel.to_eeprom(), dev.model.calibration.motionplus.to_bytes()
+    cal.set_device_calibration(acc, None)  # device_calibration while unplugged: motionplus_present false
+    cal.set_device_calibration(acc, block)  # the same MotionPlus back
+    np.testing.assert_array_equal(cal.bias_, bias)
+    cal.set_device_calibration(acc, None)
+    cal.set_device_calibration(acc, DEFAULT_MOTIONPLUS_CALIBRATION.to_bytes())  # another MotionPlus
+    assert cal.bias_ is None and cal.rest.collecting

@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from driver_helpers import DEG, NOISELESS, make_driver, stream_all, swinging
+from driver_helpers import NOISELESS, make_driver, stream_all, swinging
 
 from sparsemocap.sensors.calibration import (MP_FAST_COUNTS_PER_DPS_RANGE, MP_SLOW_COUNTS_PER_DPS_RANGE,
                                              MP_ZERO_TOLERANCE, device_calibration_from_bytes, motionplus_problems)
