@@ -244,8 +244,13 @@ def _cmd_node_list(args) -> int:
     g = _graph(args)
     if g is None:
         return EXIT_NO_DAEMON
-    for name in sorted(n["name"] for n in g["nodes"] if _visible(n["name"], args.all)):
+    names = sorted(n["name"] for n in g["nodes"] if _visible(n["name"], args.all))
+    for name in names:
         print(name)
+    shared = sorted({n for n in names if names.count(n) > 1})
+    if shared:  # as ros2 node list: two nodes of one name make remaps, parameters and echo ambiguous
+        print(f"sparsemocap: warning: nodes in the graph share an exact name: {', '.join(shared)} "
+              "(give one another name, e.g. launch visualiser.yaml name:=viz2)", file=sys.stderr)
     return 0
 
 

@@ -401,6 +401,11 @@ class GraphDaemon:
             if rec is None:
                 rec = self.nodes[nid] = _NodeRecord(nid, req, ident)
                 log.info("node %s joined (pid %s)", rec.name, rec.pid)
+                twins = [r.pid for r in self.nodes.values() if r is not rec and r.name == rec.name and r.alive()]
+                if twins:
+                    log.warning("node %s (pid %s) has the name of node(s) already in the graph (pid %s): "
+                                "remaps, parameters and introspection by name are ambiguous", rec.name, rec.pid,
+                                ", ".join(map(str, twins)))
             return self._reply(ident, req, ok=True)
         if op in ("graph", "topic_info"):
             return self._reply(ident, req, ok=True, **self._graph_view(req.get("topic")))

@@ -137,6 +137,16 @@ def test_introspection_verbs(talker_graph):
     assert "/demo/talker" in text and "pub  /demo/chatter [std_msgs/msg/String]" in text
 
 
+def test_node_list_warns_when_two_nodes_share_a_name(talker_graph):
+    graph = talker_graph.graph
+    assert "share an exact name" not in cli(graph, "node", "list").stderr
+    twin = talker_graph.run("run", "talker", "--ros-args", "-r", "__ns:=/demo", "-p", "rate:=20.0")
+    wait_for_line_stderr(twin, "Publishing")
+    out = cli(graph, "node", "list")
+    assert out.stdout.splitlines() == ["/demo/talker", "/demo/talker"]
+    assert "warning: nodes in the graph share an exact name: /demo/talker" in out.stderr
+
+
 def test_topic_pub_reaches_a_listener(procs):
     listener = procs.run("run", "listener", "--ros-args", "-p", "count:=1")
     graph = procs.graph
