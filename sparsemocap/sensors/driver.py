@@ -178,10 +178,14 @@ def open_hidapi(device: str = "", index: int = 0):
     entries = hid_enumerate()
     hit = match_hid_device(entries, device, index)
     dev = HidapiWiimote()
-    if hit is not None:
-        dev.open_path(hit["path"])
-    elif device.startswith("/") or device.startswith("\\"):
-        dev.open_path(device.encode())  # a hidraw path not listed (e.g. permissions on enumerate)
+    if hit is not None or device.startswith("/") or device.startswith("\\"):
+        # a listed remote, or a hidraw path not listed (e.g. permissions on enumerate)
+        path = hit["path"] if hit is not None else device.encode()
+        try:
+            dev.open_path(path)
+        except OSError as exc:  # hidapi says only "open failed": name what, and the usual cause
+            name = path.decode(errors="replace") if isinstance(path, bytes) else str(path)
+            raise OSError(f"cannot open {name}: {exc} (no such device, or no read/write permission on it)") from None
     else:
         known = ", ".join(f"{(d.get('path') or b'').decode(errors='replace')} ({d.get('serial_number')})" for d in entries)
         want = repr(device) if device else f"number {index + 1} (no device id given)"

@@ -48,3 +48,11 @@ def test_hidapi_backend_without_a_remote_keeps_retrying(monkeypatch):
         assert d.poll() == []
         now[0] += 1.0
     assert not d.status.connected and "no paired Wii Remote" in d.status.last_error
+
+
+def test_a_device_path_that_cannot_be_opened_is_named(monkeypatch):
+    """hidapi says only "open failed": the error names the path and the usual causes."""
+    monkeypatch.setattr(hid, "hid_enumerate", lambda: [])
+    pytest.importorskip("hid")
+    with pytest.raises(OSError, match=r"cannot open /dev/hidraw99: .*no such device, or no read/write permission"):
+        open_hidapi("/dev/hidraw99")
