@@ -58,9 +58,10 @@ def test_a_silent_remote_warns_and_its_rate_decays_with_back_off():
     assert all(r == MODE_35 for r in dev.received[n_sent:])
     # first at 0.5 s of silence, then 0.5, 1.0, 1.0 s apart (doubling up to backoff_max_s); the bounds allow
     # a loaded machine's late polls (each is checked only between polls) but not the pattern's absence
+    # (the silence counts from the last report, up to one poll before t0, and sends are seen between polls)
     gaps = np.diff(sends)
-    assert 3 <= len(sends) <= 4 and 0.45 <= sends[0] < 1.2
-    assert gaps[0] >= 0.45 and all(0.9 <= g < 1.6 for g in gaps[1:])
+    assert 3 <= len(sends) <= 4 and 0.3 <= sends[0] < 1.2, sends
+    assert 0.35 <= gaps[0] < 0.9 and all(0.8 <= g < 1.6 for g in gaps[1:]), sends
     dev.faults.drop_prob = 0.0
     assert _run(d, 0.5) > 20 and d.status.warning == ""
     assert any("resumed" in m for _, m in logs)
