@@ -1,8 +1,8 @@
 """Would a decision one or two hops late (fixed-lag smoothing) pick better clips? Validation folds only.
 
-`python bench/lag_validate.py [SELECTION_JSON]` decodes every validation fold of the six single-motion
-models with ours as the evaluation chose it (the `selection.json` of a `sparsemocap eval` run; default:
-the config's first variant list is not enough, so the file is required) and scores, per observation, the
+`python bench/lag_validate.py SELECTION_JSON` decodes every validation fold of the six single-motion
+models with ours as the evaluation chose it (the `selection.json` of a `sparsemocap eval` run, which
+records that choice) and scores, per observation, the
 clip of the state the best path ends in (lag 0, what is played) against the state one or two steps back on
 the best path of the next observations (lag 1, 2): that clip's last hop frames against the truth,
 heading-free RMS, no blending or alignment. Training data only: no test trial is read.
@@ -67,7 +67,6 @@ def lagged_errors(model, take, canon_idx) -> dict[int, float]:
 
 def main(argv) -> int:
     if not argv:
-        print(__doc__.strip().splitlines()[2], file=sys.stderr)
         print("usage: python bench/lag_validate.py RESULTS/selection.json", file=sys.stderr)
         return 2
     chosen = json.loads(Path(argv[0]).read_text())

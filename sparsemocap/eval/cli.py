@@ -126,17 +126,14 @@ def _cmd_train(args) -> int:
     from .config import ConfigError, load_train_config
     from .protocol import Progress
 
-    from pathlib import Path
-
-    from sparsemocap.motion.data import find_trial
+    from .takes import trial_path
 
     try:
         cfg = load_train_config(args.config)
         if args.data:
             cfg["data_root"] = args.data
         for t in cfg.get("trials") or []:  # found before any work (and before the output folder is made)
-            if not Path(t).exists():
-                find_trial(t, cfg.get("data_root"))
+            trial_path(t, cfg.get("data_root"))
         prepare_output(args.output)
     except (ConfigError, OutputError) as e:
         return _err(str(e))

@@ -38,12 +38,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sparsemocap.motion import load_motion
 from sparsemocap.motion.retarget import canonical_rest, pose_on_skeleton
 
 from . import metrics
 from .methods import (BASELINES, make_method, mean_pose, n_clips_of, oracle_pose, param_grid,
                       reconstruct_canonical)
-from .takes import EvalTake, load_trial, make_take, slice_take
+from .takes import EvalTake, load_trial, make_take, slice_take, trial_path
 
 __all__ = ["score", "MotionResult", "Row", "evaluate", "evaluate_motion", "validate_motion", "fit_and_test", "choose",
            "pooled_choice", "gated_choice", "Validation", "Progress", "COLUMNS", "SINGLE_TRIAL_FOLDS", "SCHEMES",
@@ -176,39 +177,17 @@ def locate_trials(cfg: dict) -> dict:
         Naming the config file and the key of the first trial not found (or
         the data folder that is missing); ValueError for a malformed trial id.
     """
-    from pathlib import Path
-
-    from sparsemocap.motion.data import DataNotFoundError, find_trial
+    from sparsemocap.motion.data import DataNotFoundError
 
     paths = {}
     for key, trial in _trials(cfg):
         if trial in paths:
             continue
-        p = Path(trial)
         try:
-            paths[trial] = p if p.exists() else find_trial(trial, cfg["data_root"])  # as load_trial finds it
+            paths[trial] = trial_path(trial, cfg["data_root"])
         except (DataNotFoundError, ValueError) as e:
             raise type(e)(f"{cfg.get('_source', 'config')}: {key}: {e}") from None
     return paths
-
-
-def _mocap_fps(path) -> float:
-    """A motion file's frame rate without reading its frames (BVH: ``Frame Time``; AMC: as ``load_motion``)."""
-    from pathlib import Path
-
-    from sparsemocap.motion.io import DEFAULT_FPS, index_fps
-
-    path = Path(path)
-    if path.suffix.lower() != ".bvh":
-        return index_fps(path) or DEFAULT_FPS
-    with path.open(errors="replace") as f:
-        for line in f:
-            if line.strip().lower().startswith("frame time:"):
-                try:
-                    return 1.0 / float(line.split(":", 1)[1])
-                except (ValueError, ZeroDivisionError):
-                    break  # the reader reports a malformed header with its line
-    return DEFAULT_FPS
 
 
 def check_frames(cfg: dict, paths: dict, what: str = "frames") -> None:
@@ -228,7 +207,7 @@ def check_frames(cfg: dict, paths: dict, what: str = "frames") -> None:
                                                              cfg["mixed"]["variants"] or None).values() for _, _, p in cl]
     length, rate = max(lengths, default=10), float(cfg["rate"])
     for trial, path in paths.items():
-        fps = _mocap_fps(path)
+        fps = load_motion(path).fps  # the reader's own rate (a few hundred ms for every trial of the config)
         # Motion.resample's frame count, lenient by 1e-4 frame: a BVH's Frame Time is rounded (120.00005 fps)
         kept = int(np.floor((n - 1) * rate / fps + 1e-4)) + 1
         if kept < length:

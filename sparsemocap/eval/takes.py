@@ -10,6 +10,7 @@ and hierarchy as :class:`sparsemocap.model.Take` requires.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -17,7 +18,7 @@ from sparsemocap.motion import Motion, Skeleton, canonical_indices, load_motion,
 from sparsemocap.motion.data import find_trial
 from sparsemocap.motion.retarget import retarget, same_skeleton
 
-__all__ = ["EvalTake", "load_trial", "time_warp", "jitter_sites", "sensor_take", "model_take", "make_take",
+__all__ = ["EvalTake", "load_trial", "trial_path", "time_warp", "jitter_sites", "sensor_take", "model_take", "make_take",
            "slice_take", "skeleton_from_record", "skeleton_to_record"]
 
 
@@ -55,14 +56,15 @@ class EvalTake:
         return self.take.n_frames
 
 
+def trial_path(trial: str, data_root=None) -> Path:
+    """The file of a trial given by id (found under the data root) or by path."""
+    p = Path(trial)
+    return p if p.exists() else find_trial(trial, data_root)
+
+
 def load_trial(trial: str, data_root=None) -> Motion:
     """A trial by id or path; BVH files lose their frame-0 reference pose (``cut(1)``)."""
-    from pathlib import Path
-
-    p = Path(trial)
-    if not p.exists():
-        p = find_trial(trial, data_root)
-    m = load_motion(p)
+    m = load_motion(trial_path(trial, data_root))
     if m.skeleton.kind == "bvh" and m.n_frames > 1:
         m = m.cut(1)
     return m
