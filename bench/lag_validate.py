@@ -41,6 +41,9 @@ class BestPathRecorder:
         self.paths.append(None if p is None else p.path_states[0].copy())
         return out
 
+    def flush(self):
+        return self.decoder.flush()
+
     def hold(self, n_frames=None):
         return self.decoder.hold(n_frames)
 

@@ -97,6 +97,14 @@ methods:
       feature-jump-gated: {emission: feature, start: uniform, threshold: 0.5, feature_scale: 0.5, heading_tau: 0.1,
                            heading_source: gyro, playback: aligned, transition_jump: 0.5, single_path_radius: [1.0, 1.5],
                            transition_frames: [4, 8]}
+      # feature-jump-gated decided one observation late (decision_lag 1, fixed-lag smoothing): each observation's
+      # clips are read one step back on the next observation's paths (sparsemocap/model/decode.py FixedLagDecision),
+      # one hop (83 ms) more latency live. Offered after validation folds alone favoured it (bench/lag_validate.py,
+      # bench/results/lag_validate.md); written before any test was decoded with it. Its parent's grid, so lag and
+      # no lag meet on like terms; the selection below decides (docs/results.md, "Why this selection", item 8).
+      feature-lag: {emission: feature, start: uniform, threshold: 0.5, feature_scale: 0.5, heading_tau: 0.1,
+                    heading_source: gyro, playback: aligned, transition_jump: 0.5, single_path_radius: [1.0, 1.5],
+                    transition_frames: [4, 8], decision_lag: 1}
   # lists are candidates, chosen on training data like ours. heading_tau (s) is the same heading leak as
   # ours's blender offers (null = none, the thesis): post-processing any clip player can use, so it is
   # offered to every baseline too (docs/results.md: "Fairness"), with the same values as ours: toward the
@@ -188,6 +196,12 @@ mixed:
                           heading_tau: [0.1, 1.0], heading_source: gyro, category_source: filter,
                           category_dwell: 2.0, category_scale: 2.0, category_confidence: 0.5, category_bonus: 30.0,
                           playback: aligned, transition_frames: 8, transition_jump: 0.5, single_path_radius: 1.0}
+    # feature-filter-aligned (junction 8, tau in {0.1, 1} s: its family's first and second at that junction in the
+    # previous run) decided one observation late (decision_lag 1), as the single-motion feature-lag
+    feature-filter-lag: {emission: feature, start: uniform, threshold: 0.6, feature_scale: 0.5, heading_tau: [0.1, 1.0],
+                         heading_source: gyro, category_source: filter, category_dwell: 2.0, category_scale: 2.0,
+                         category_confidence: 0.5, category_bonus: 30.0, playback: aligned, transition_frames: 8,
+                         decision_lag: 1}
 
 # Mocap frames dropped at the start of a trial (after a BVH's frame-0 reference pose): the two BVH
 # conversions jump in their first frames (over 20 g of ideal acceleration in frames 2-7).

@@ -1,7 +1,9 @@
 """hmm_decoder: ``observation`` → ``paths``: one windowed-Viterbi step per observation (thesis §3.7–3.9).
 
 Thin over :class:`sparsemocap.pipeline.stages.PathDecoder` (the model's own
-``WindowedViterbi`` and category detector).
+``WindowedViterbi`` and category detector). A model trained with ``decision_lag`` L
+publishes each observation's paths L observations late, stamped with that
+observation's stamp (the poses then lag the sensors by L hops more).
 
 Parameters
 ----------
@@ -33,8 +35,10 @@ class HmmDecoder(Node):
         settle_gc()  # the loaded model is never traced by a collection again (full ones took ~100 ms)
 
     def on_observation(self, msg) -> None:
-        d = self.decoder.step(msg.cluster, msg.cluster_scores, msg.features, msg.limb_variation)
-        self.pub.publish(DecodedPaths(header=header(stamp_of(msg)), window=d.path_states.shape[1],
-                                      path_states=d.path_states.ravel(), probabilities=d.log_scores,
-                                      weights=d.weights, category=d.category, stopped=d.stopped,
-                                      sensed_dheading=msg.sensed_dheading, end_offsets=d.end_offsets))
+        # with the model's decision_lag the decision is an earlier observation's: its stamp and heading go with it
+        for d in self.decoder.step(msg.cluster, msg.cluster_scores, msg.features, msg.limb_variation, context=msg):
+            src = d.context
+            self.pub.publish(DecodedPaths(header=header(stamp_of(src)), window=d.path_states.shape[1],
+                                          path_states=d.path_states.ravel(), probabilities=d.log_scores,
+                                          weights=d.weights, category=d.category, stopped=d.stopped,
+                                          sensed_dheading=src.sensed_dheading, end_offsets=d.end_offsets))

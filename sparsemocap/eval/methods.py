@@ -77,7 +77,11 @@ def n_clips_of(takes, length: int = 10, hop: int | None = None) -> int:
 
 
 class CategoryRecorder:
-    """Wraps a decoder of ``ours``: records the category of the best path's current state per observation."""
+    """Wraps a decoder of ``ours``: records the category of the best path's played state per observation.
+
+    The played state is the best path's current one, or with ``decision_lag`` its state that many steps back
+    on a later observation's best path (``ReconstructionDecoder.last_played``): one entry per observation, in order.
+    """
 
     def __init__(self, decoder, state_category):
         self.decoder = decoder
@@ -89,10 +93,14 @@ class CategoryRecorder:
         self.decoder.reset()
 
     def push(self, window, prefix=False):
-        out = self.decoder.push(window, prefix=prefix)
-        p = self.decoder.last_paths
-        self.categories.append(int(self.state_category[p.states[0]]) if p is not None else -1)
-        return out
+        return self._record(self.decoder.push(window, prefix=prefix))
+
+    def flush(self):
+        return self._record(self.decoder.flush())
+
+    def _record(self, frames):
+        self.categories.extend(int(self.state_category[p.states[0]]) for p in self.decoder.last_played)
+        return frames
 
     def hold(self, n_frames=None):
         return self.decoder.hold(n_frames)

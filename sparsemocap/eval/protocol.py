@@ -333,11 +333,11 @@ def _fit(name, params, takes):
 
 
 # Parameters read only when decoding (the blender's heading leak and its source, the playback timing, the length of
-# the junction between consecutive observations' frames): candidates that differ only in these share one fit, which
+# the junction between consecutive observations' frames, how late a decision is played): candidates that differ only in these share one fit, which
 # makes a heading_tau grid almost free for the slow-to-fit baselines (polynomial). tests/eval/test_fit_sharing.py checks
 # on a real take that fit-then-set equals fitting with the value. (ours's fitted action graph keeps the first fit's
 # transition_frames for ActionGraph.transition, which draws an edge's transition and is not used to decode.)
-DECODE_ONLY = ("heading_tau", "heading_source", "heading_sites", "playback", "transition_frames")
+DECODE_ONLY = ("heading_tau", "heading_source", "heading_sites", "playback", "transition_frames", "decision_lag")
 
 
 class _FitCache:

@@ -72,7 +72,8 @@ import numpy as np
 from .hmm import (_BLOCK_EDGES, ClipHMM, _gather_add_max, best_predecessors, csr_row_positions, max_product_forward,
                   max_product_scores)
 
-__all__ = ["WindowedViterbi", "DecodedPaths", "select_paths", "gate_paths", "nearest_template_spacings", "top_states"]
+__all__ = ["WindowedViterbi", "DecodedPaths", "select_paths", "gate_paths", "nearest_template_spacings", "top_states",
+           "lagged_paths", "FixedLagDecision"]
 
 
 @dataclass
@@ -199,6 +200,90 @@ def gate_paths(paths: DecodedPaths, spacings: float, radius: float | None) -> De
     if radius is None or not spacings < radius:
         return paths
     return DecodedPaths(paths.path_states[:1], np.ones(1), np.ones(1), paths.log_scores[:1])
+
+
+def lagged_paths(paths: DecodedPaths, lag: int) -> DecodedPaths:
+    """The kept paths read ``lag`` steps back: the decision for an earlier observation (fixed-lag smoothing).
+
+    Eqs. 19–22 back-track each of the v best paths over the window; its state
+    ``lag`` steps before the end has been scored with ``lag`` more observations
+    than the state the path then ended in. Paths that pass through the same
+    state there are one choice: their blend weights and probabilities add up
+    (eq. 23's weights, gate included, marginalised over the last ``lag``
+    steps), and the best of them keeps its score and its row, truncated.
+
+    Parameters
+    ----------
+    paths : DecodedPaths
+        One observation's kept paths (row 0 the best).
+    lag : int
+        Steps back, ≥ 0; 0 returns ``paths`` itself. A path shorter than
+        ``lag + 1`` states (the stream's start) gives its oldest state.
+
+    Returns
+    -------
+    DecodedPaths
+        Rows in the order their lagged state first appears (row 0: the best path's).
+    """
+    if lag == 0:
+        return paths
+    if lag < 0:
+        raise ValueError(f"lag must be >= 0, got {lag}")
+    end = max(paths.path_states.shape[1] - lag, 1)  # columns kept
+    lagged = paths.path_states[:, end - 1]
+    states, first, which = np.unique(lagged, return_index=True, return_inverse=True)
+    order = np.argsort(first, kind="stable")  # first appearance: the best path's state first
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    group = rank[which.reshape(-1)]
+    weights = np.bincount(group, weights=paths.weights, minlength=len(states))
+    probabilities = np.bincount(group, weights=paths.probabilities, minlength=len(states))
+    rows = first[order]
+    return DecodedPaths(paths.path_states[rows, :end], probabilities, weights, paths.log_scores[rows])
+
+
+class FixedLagDecision:
+    """Each observation's paths played ``lag`` observations late (``ReconstructionModel(decision_lag=L)``).
+
+    The windowed Viterbi (eqs. 19–22) decides the state of observation t when
+    it arrives; here that decision waits until observation t + L, and is read
+    off t + L's best paths (:func:`lagged_paths`), so each played clip has
+    been scored with L later observations as well. The cost is L hops of
+    latency. Whatever was computed with observation t and is needed to play it
+    (its features, sensed heading, stop flag; the node's message) travels
+    with it as an opaque ``context``. L = 0 is the thesis: every decision is
+    returned at once, unchanged.
+
+    Parameters
+    ----------
+    lag : int, default=0
+        L, observations; smaller than the Viterbi's window m (the paths must reach back).
+    """
+
+    def __init__(self, lag: int = 0):
+        if int(lag) != lag or lag < 0:
+            raise ValueError(f"decision lag must be a whole number of observations >= 0, got {lag!r}")
+        self.lag = int(lag)
+        self.reset()
+
+    def reset(self) -> None:
+        self._pending: deque = deque()
+        self._last: DecodedPaths | None = None
+
+    def push(self, paths: DecodedPaths, context=None) -> list[tuple[DecodedPaths, object]]:
+        """Observation t's paths and context in; the (paths, context) of t − L out once t ≥ L, else nothing."""
+        self._pending.append(context)
+        self._last = paths
+        if len(self._pending) <= self.lag:
+            return []
+        return [(lagged_paths(paths, self.lag), self._pending.popleft())]
+
+    def flush(self) -> list[tuple[DecodedPaths, object]]:
+        """The end of the stream: every decision still waiting, from the last paths, oldest first."""
+        out = []
+        while self._pending:
+            out.append((lagged_paths(self._last, len(self._pending) - 1), self._pending.popleft()))
+        return out
 
 
 def _check_radius(hmm, radius) -> None:

@@ -19,7 +19,7 @@ from .blend import AlignedBlender, Blender, PlaybackClock, TakeFrames, WindowFea
 from .category import CategoryDetector, CategoryFilter, FeatureCategoryVote, limb_variation, switch_probability
 from .clips import Clips, Take, make_clips, sensor_windows
 from .cluster import ClipKMeans, ClusterLDA
-from .decode import DecodedPaths, WindowedViterbi
+from .decode import DecodedPaths, FixedLagDecision, WindowedViterbi
 from .graph import ActionGraph
 from .heading import YawRateTracker, site_weights
 from .hmm import ClipHMM, soft_cluster_probabilities
@@ -36,7 +36,9 @@ def run_stream(decoder, sensors: np.ndarray, length: int, hop: int, position0=No
     Parameters
     ----------
     decoder
-        Has ``reset()``, ``push(window, prefix=False) -> (rotations, root)`` and ``hold(n)``.
+        Has ``reset()``, ``push(window, prefix=False) -> (rotations, root)`` and ``hold(n)``; with a
+        ``flush() -> (rotations, root)`` (a decoder whose decisions come late, ``decision_lag``), the
+        frames still waiting at the end are played before any hold.
     sensors : ndarray of shape (F, W, 6)
         Accel (m/s²) and gyro (rad/s) at the model rate.
     position0 : ndarray of shape (3,), optional
@@ -62,6 +64,10 @@ def run_stream(decoder, sensors: np.ndarray, length: int, hop: int, position0=No
     rots, roots = [], []
     for i, w in enumerate(sensor_windows(sensors, length, hop)):
         r, t = decoder.push(w, prefix=(i == 0))
+        rots.append(r)
+        roots.append(t)
+    if hasattr(decoder, "flush"):
+        r, t = decoder.flush()
         rots.append(r)
         roots.append(t)
     covered = sum(len(r) for r in rots)
@@ -247,6 +253,15 @@ class ReconstructionModel(BaseEstimator):
         the offline decoder and the live ``hmm_decoder`` both gate. None (the
         thesis): eq. 23 always. With ``candidate_clusters`` / ``max_candidates``
         the nearest template is the nearest of the states scored.
+    decision_lag : int, default=0
+        L, observations: play each observation's clips L observations late, read
+        off the later observation's best paths (fixed-lag smoothing,
+        :class:`~sparsemocap.model.decode.FixedLagDecision`), so the choice has
+        seen L more windows; costs L hops (L × 83 ms at the defaults) of latency.
+        Must be smaller than ``window``. 0 (the thesis): each observation plays
+        its own paths' last states. Decoding is the same; only what is played, and
+        when, changes. The offline decoder plays the last L observations at the
+        end of a recording; the live graph plays them when the next observations come.
 
     Attributes
     ----------
@@ -306,6 +321,7 @@ class ReconstructionModel(BaseEstimator):
         "random_state": [Interval(Integral, 0, None, closed="left")],
         "transition_jump": [Interval(Real, 0, 1, closed="neither"), None],
         "single_path_radius": [Interval(Real, 0, None, closed="neither"), None],
+        "decision_lag": [Interval(Integral, 0, None, closed="left")],
     }
 
     def __init__(self, length=10, hop=None, variance=0.99, accel_weight=1.0, gyro_weight=1.0, n_clusters=10,
@@ -315,7 +331,7 @@ class ReconstructionModel(BaseEstimator):
                  heading_tau=None, feature_scale=1.0, feature_history=0, category_source="variation",
                  category_neighbors=5, category_memory=6, category_switch=0.0, heading_source="start",
                  heading_sites="ankles", category_dwell=2.0, category_scale=2.0, category_confidence=0.5,
-                 playback="clip", transition_jump=None, single_path_radius=None):
+                 playback="clip", transition_jump=None, single_path_radius=None, decision_lag=0):
         self.length = length
         self.hop = hop
         self.variance = variance
@@ -355,6 +371,7 @@ class ReconstructionModel(BaseEstimator):
         self.category_confidence = category_confidence
         self.transition_jump = transition_jump
         self.single_path_radius = single_path_radius
+        self.decision_lag = decision_lag
 
     @classmethod
     def from_config(cls, config: dict, where: str = "config") -> "ReconstructionModel":
@@ -374,6 +391,7 @@ class ReconstructionModel(BaseEstimator):
         self._validate_params()
         if self.hop_ >= self.length:
             raise ValueError(f"hop={self.hop_} must be smaller than length={self.length}")
+        self._check_decision_lag()
         clips = make_clips(takes, self.length, self.hop_)
         if self.category_source in ("features", "filter") and self.emission != "feature":
             raise ValueError(f"category_source={self.category_source!r} works on feature observations: it needs "
@@ -526,6 +544,17 @@ class ReconstructionModel(BaseEstimator):
                 self.state_category_, self.candidate_clusters, self.prior, self.max_candidates)
         return (FeatureViterbi if extras else WindowedViterbi)(*args, single_path_radius=radius, **inputs)
 
+    def _check_decision_lag(self) -> int:
+        lag = getattr(self, "decision_lag", 0)  # artifacts from before the option: no lag
+        if lag >= self.window:
+            raise ValueError(f"decision_lag={lag} must be smaller than window={self.window}: the decision is read off "
+                             f"the window's paths, which reach {self.window - 1} observations back")
+        return lag
+
+    def decision(self) -> FixedLagDecision:
+        """A fresh :class:`~sparsemocap.model.decode.FixedLagDecision` of ``decision_lag``."""
+        return FixedLagDecision(self._check_decision_lag())
+
     def decoder(self) -> "ReconstructionDecoder":
         """A fresh incremental decoder + blender."""
         check_is_fitted(self)
@@ -544,17 +573,26 @@ class ReconstructionDecoder:
     ----------
     last_paths : DecodedPaths or None
         The kept paths of the last observation (states are graph states).
+    last_played : list of DecodedPaths
+        The decisions the last :meth:`push` or :meth:`flush` played, oldest first:
+        ``[last_paths]`` without ``decision_lag``; with it, earlier observations'
+        (none while the lag fills).
     last_category : int or None
         Index into ``model.clips_.categories`` of the category whose per-limb
         variation shares are nearest the recent sensor data.
     stopped : bool
         Whether the last observation held the pose.
+
+    With ``decision_lag`` L > 0, :meth:`push` returns the frames of the
+    observation L pushes earlier (none for the first L) and :meth:`flush` those
+    of the last L at the end of a recording.
     """
 
     def __init__(self, model: ReconstructionModel):
         self.model = model
         self.viterbi = model.viterbi()
         self.blender = model.blender()
+        self.decision = model.decision()
         self.heading = model.heading_tracker()
         # playback="aligned": the playhead and the training takes' sensor frames the clips are aligned in
         self.clock, self._take_sensors = None, None
@@ -569,6 +607,7 @@ class ReconstructionDecoder:
     def reset(self) -> None:
         self.viterbi.reset()
         self.blender.reset()
+        self.decision.reset()
         if self.heading is not None:
             self.heading.reset()
         if self.clock is not None:
@@ -578,6 +617,7 @@ class ReconstructionDecoder:
         self._gyro = np.empty((self.model.category_frames, sites, 3))
         self._n_gyro = 0
         self.last_paths: DecodedPaths | None = None
+        self.last_played: list[DecodedPaths] = []
         self.last_category: int | None = None
         self.stopped = False
         self._started = False
@@ -587,7 +627,8 @@ class ReconstructionDecoder:
 
         Returns
         -------
-        rotations : ndarray of shape (hop, J, 4)   (D on a first call with ``prefix``)
+        rotations : ndarray of shape (hop, J, 4)   (D on a first call with ``prefix``; with ``decision_lag``
+            the frames of the observation that many pushes earlier, none for the first ones)
         root_translation : ndarray of shape (hop, 3), m
         """
         m = self.model
@@ -606,11 +647,28 @@ class ReconstructionDecoder:
         self.last_paths = self.viterbi.push(obs, cat if m.category_bonus else None)
         self.stopped = bool(m.stop_ratio > 0 and self._started and m.categories_.stopped_at(var))
         self._started = True
-        if self.stopped:
+        return self._play(self.decision.push(self.last_paths, (features, prefix, sensed, self.stopped)))
+
+    def flush(self) -> tuple[np.ndarray, np.ndarray]:
+        """The end of a recording: the frames of the observations whose decision is still waiting (``decision_lag``)."""
+        return self._play(self.decision.flush())
+
+    def _play(self, decisions: list) -> tuple[np.ndarray, np.ndarray]:
+        """Frames of each (paths, (features, prefix, sensed, stopped)) decided, in order."""
+        self.last_played = [p for p, _ in decisions]
+        out = [self._play_one(p, *ctx) for p, ctx in decisions]
+        if len(out) == 1:
+            return out[0]
+        if not out:
+            J = self.blender.rotations.shape[2]
+            return np.zeros((0, J, 4)), np.zeros((0, 3))
+        return np.concatenate([r for r, _ in out]), np.concatenate([t for _, t in out])
+
+    def _play_one(self, p: DecodedPaths, features, prefix: bool, sensed, stopped: bool):
+        if stopped:
             if self.clock is not None:
                 self.clock.reset()  # the performer stopped: resume at rate 1 wherever the paths are then
             return self.blender.hold()
-        p = self.last_paths
         if self.clock is not None:
             return self._play_aligned(features, p, prefix, sensed)
         return self.blender.step(p.states, p.weights, prefix=prefix, sensed_dheading=sensed)

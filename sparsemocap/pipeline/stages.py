@@ -114,10 +114,12 @@ class Observer:
 
 @dataclass
 class Decoded:
-    """One hmm_decoder step: the kept paths, the category and the stop flag.
+    """One hmm_decoder decision: the kept paths, the category and the stop flag of one observation.
 
     ``end_offsets`` (v,), frames: where the observed window's end aligns relative to each
     path's clip's last frame (``playback="aligned"``); empty for clip playback.
+    ``context``: what the caller passed with that observation to :meth:`PathDecoder.step`
+    (the node's message: with ``decision_lag`` the decision comes steps later).
     """
 
     path_states: np.ndarray   # (v, m') graph states
@@ -126,10 +128,14 @@ class Decoded:
     category: str
     stopped: bool
     end_offsets: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    context: object = None
 
 
 class PathDecoder:
     """The windowed-Viterbi half of ``ReconstructionDecoder.push`` (observation in, paths out).
+
+    With the model's ``decision_lag`` L, :meth:`step` returns the decision of the
+    observation L steps earlier (none for the first L), as the offline decoder plays it.
 
     Raises
     ------
@@ -141,6 +147,7 @@ class PathDecoder:
     def __init__(self, model):
         self.model = model
         self.viterbi = model.decoder().viterbi
+        self.decision = model.decision()
         self.categories = category_names(model)
         self._take_sensors = None
         if aligned_playback(model):
@@ -156,6 +163,7 @@ class PathDecoder:
 
     def reset(self) -> None:
         self.viterbi.reset()
+        self.decision.reset()
         self._started = False
 
     def emission_input(self, cluster: int, cluster_scores, features):
@@ -167,7 +175,11 @@ class PathDecoder:
             return soft_cluster_probabilities(-np.asarray(cluster_scores, float)[None])[0]
         return cluster
 
-    def step(self, cluster: int, cluster_scores, features, variation) -> Decoded:
+    def step(self, cluster: int, cluster_scores, features, variation, context=None) -> list[Decoded]:
+        """One observation's message fields in; the decisions now due (one, or none while ``decision_lag`` fills).
+
+        ``context``: anything to hand back with this observation's decision (:attr:`Decoded.context`).
+        """
         m = self.model
         var = np.asarray(variation, float)
         cat = m.categories_.category_of(var) if m.category_bonus else None
@@ -179,13 +191,23 @@ class PathDecoder:
         if decided is not None and decided.log_belief is not None:
             shown = int(np.argmax(decided.log_belief))  # category_source="filter": what gave the bonus, not eq. 24
         name = self.categories[shown] if 0 <= shown < len(self.categories) else ""
-        ends = np.zeros(0)
-        if self._take_sensors is not None:
-            # as ReconstructionDecoder._play_aligned, from the observation's features instead of its window
-            states = paths.path_states[:, -1]
-            ends = self._window_features.phase_offsets(np.asarray(features, float), self._take[states],
-                                                       self._start[states], m.hop_)
-        return Decoded(paths.path_states, paths.log_scores, paths.weights, name, stopped, ends)
+        return self._decided(self.decision.push(paths, (features, name, stopped, context)))
+
+    def flush(self) -> list[Decoded]:
+        """The end of a stream: the decisions still waiting (``decision_lag``), oldest first."""
+        return self._decided(self.decision.flush())
+
+    def _decided(self, decisions: list) -> list[Decoded]:
+        out = []
+        for paths, (features, name, stopped, context) in decisions:
+            ends = np.zeros(0)
+            if self._take_sensors is not None:
+                # as ReconstructionDecoder._play_aligned, from the observation's features instead of its window
+                states = paths.path_states[:, -1]
+                ends = self._window_features.phase_offsets(np.asarray(features, float), self._take[states],
+                                                           self._start[states], self.model.hop_)
+            out.append(Decoded(paths.path_states, paths.log_scores, paths.weights, name, stopped, ends, context))
+        return out
 
 
 class PoseBlender:

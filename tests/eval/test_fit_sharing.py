@@ -67,3 +67,7 @@ def test_a_bad_decode_time_value_is_still_refused(takes):
     cache.get("knn", {"k": 1, "heading_tau": 1.0}, train, 0)
     with pytest.raises(ValueError, match="The 'heading_tau' parameter of KNNBaseline must be"):
         cache.get("knn", {"k": 1, "heading_tau": -1.0}, train, 0)
+
+
+def test_fit_then_set_the_decision_lag_equals_fitting_with_it(takes):
+    _shares_one_fit(takes, "ours", OURS, "decision_lag", 1, 0)

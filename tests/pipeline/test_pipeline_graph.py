@@ -87,6 +87,30 @@ def test_lockstep_graph_equals_offline_decoding(lockstep_run, models):
     np.testing.assert_array_equal(k, np.arange(len(poses)))
 
 
+def test_a_late_decision_in_the_graph_equals_offline_and_keeps_each_frame_s_stamp(models, tmp_path):
+    """decision_lag 1 through the real processes: hmm_decoder publishes each observation's paths one
+    observation late with that observation's stamp, so the poses are still offline's frames and stamps."""
+    from sparsemocap.model import load_model, save_model
+
+    model = load_model(models / "ours.smc")
+    model.set_params(decision_lag=1)
+    save_model(tmp_path / "ours.smc", model)
+    poses, t0, _, _ = run_lockstep(tmp_path)
+    motion = sim.hold_after(sim.load_trial("02_02"), HOLD_S, DURATION_S)
+    samples = sim.device_samples(motion, seed=2)
+    rec = {s: (t0 + np.round(v.times * 1e9).astype(np.int64), v.accel, v.gyro) for s, v in samples.items()}
+    origin, frames = stream.frames_from_samples(rec, list(samples))
+    rot_off, root_off = model.reconstruct(frames)
+    rot_now, _ = load_model(models / "ours.smc").reconstruct(frames)
+    assert not np.array_equal(rot_off, rot_now)  # the lag changed what is played: the comparison means something
+    rot = np.stack([pose_arrays(p)[0] for p in poses])
+    assert len(poses) >= len(frames) - 10 - model.hop_  # the last observation waits for one that never comes
+    np.testing.assert_array_equal(rot, rot_off[:len(rot)])
+    np.testing.assert_array_equal(np.stack([pose_arrays(p)[1] for p in poses]), root_off[:len(rot)])
+    k = np.round((np.array([stamp_of(p) for p in poses]) - origin) * 60 / 1e9)
+    np.testing.assert_array_equal(k, np.arange(len(poses)))
+
+
 def test_stopped_subject_holds_the_pose(lockstep_run):
     poses, t0 = lockstep_run
     late = [p for p in poses if stamp_of(p) > t0 + (HOLD_S + 1.0) * 1e9]   # well after the stop (window + history)

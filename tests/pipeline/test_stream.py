@@ -167,7 +167,10 @@ def _observe_and_decode(model, samples, decoder):
         f = al.push(s, rec[s][0][i], rec[s][1][i], rec[s][2][i])
         for w in ([] if f is None else ws.push(f)):
             o = obs.observe(w.data, w.gyro_history)
-            yield o, decoder.step(o.cluster, o.cluster_scores, o.features, o.limb_variation)
+            for d in decoder.step(o.cluster, o.cluster_scores, o.features, o.limb_variation, context=o):
+                yield d.context, d  # with decision_lag, an earlier observation's decision
+    for d in decoder.flush():  # the end of the recording: what decision_lag still holds (as offline)
+        yield d.context, d
 
 
 # the feature emission with one window of history and the heading pulled toward the gyro-sensed
@@ -187,7 +190,7 @@ FEATURE_JUMP = {"emission": "feature", "start": "uniform", "threshold": 0.5, "fe
 
 
 @pytest.mark.parametrize("variant", ["thesis", "heading_tau", "feature-gyro", "feature-aligned", "feature-filter",
-                                     "feature-jump", "feature-jump-gated", "feature-filter-jump"])
+                                     "feature-jump", "feature-jump-gated", "feature-filter-jump", "feature-lag"])
 def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, variant):
     """The three graph stages, one window at a time, give exactly the offline decoder's poses."""
     from sparsemocap.model import load_model
@@ -202,8 +205,10 @@ def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, va
         model = load_model(paths["ours"])
         assert len(stages.category_names(model)) == 2
         assert type(model.viterbi()).__name__ == ("FeatureViterbi" if variant == "feature-filter" else "FeatureJumpViterbi")
-    elif variant in ("feature-jump", "feature-jump-gated"):
+    elif variant in ("feature-jump", "feature-jump-gated", "feature-lag"):
         params = FEATURE_JUMP if variant == "feature-jump" else {**FEATURE_JUMP, "single_path_radius": 1.5}
+        if variant == "feature-lag":  # each observation decided one observation late, from the next one's paths
+            params = {**params, "decision_lag": 1}
         paths = train_models(("02_01",), seed=1, methods=(), model_params=params, cache=tmp_path,
                              data_root=shared_data, log=lambda msg: None)
         model = load_model(paths["ours"])
@@ -227,14 +232,15 @@ def test_stages_chain_equals_model_reconstruct(models, shared_data, tmp_path, va
     dec, bl = stages.PathDecoder(model), stages.PoseBlender(model)
     R, P = [], []
     for o, d in _observe_and_decode(model, samples, dec):
-        aligned = variant.startswith(("feature-aligned", "feature-jump")) or variant == "feature-filter-jump"
+        aligned = variant.startswith(("feature-aligned", "feature-jump")) or variant in ("feature-filter-jump",
+                                                                                         "feature-lag")
         assert len(d.end_offsets) == (len(d.weights) if aligned else 0)
         r, root, pos = bl.step(d.path_states[:, -1], d.weights, d.stopped, sensed_dheading=o.sensed_dheading,
                                end_offsets=d.end_offsets)
         R.append(r)
         P.append(root)
     R, P = np.concatenate(R), np.concatenate(P)
-    if variant == "feature-jump-gated":  # the gate both played one path alone and blended
+    if variant in ("feature-jump-gated", "feature-lag"):  # the gate both played one path alone and blended
         assert 0 < dec.viterbi.single_path_steps_ < dec.viterbi.n_steps_, dec.viterbi.single_path_steps_
     assert len(R) >= len(rot_off) - model.hop_
     np.testing.assert_array_equal(R, rot_off[:len(R)])
