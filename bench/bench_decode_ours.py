@@ -100,11 +100,11 @@ old_sig = inspect.signature(old_model_pkg.ReconstructionModel).parameters
 dropped = sorted(k for k in params if k not in old_sig)
 old_params = {k: v for k, v in params.items() if k in old_sig}
 # the mixed model's own choice on training data (docs/results.md): the category filter, aligned playback
-mixed_cfg = cfg["mixed"]["variants"]["feature-filter-aligned"]
+mixed_cfg = cfg["mixed"]["variants"]["feature-filter-lag"]
 mixed_params = {**{k: v for k, v in mixed_cfg.items() if not isinstance(v, list)}, "heading_tau": 1.0,
                 "transition_frames": 8}
 chosen = {"aligned: new, as chosen (config/train.yaml)": params} if dropped else {}
-chosen["aligned: new, mixed model's choice (feature-filter-aligned, tau 1 s, junction 8)"] = mixed_params
+chosen["aligned: new, mixed model's choice (feature-filter-lag, tau 1 s, junction 8, lag 1)"] = mixed_params
 
 
 def run_pass(model):

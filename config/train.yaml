@@ -13,8 +13,9 @@ frames: null               # only the first N mocap frames of each trial (quick 
 methods: [ours, knn, pca, lda, polynomial]
 
 # sparsemocap.model.ReconstructionModel parameters: the variant the held-out evaluation chose on training data
-# (`feature-jump-gated[single_path_radius=1.0,transition_frames=8]`, docs/results.md). The thesis's own: emission:
-# hard, start: first, transition_frames: 4, and no heading_tau / heading_source / transition_jump / single_path_radius.
+# (`feature-lag[single_path_radius=1.0,transition_frames=8]`, docs/results.md). The thesis's own: emission:
+# hard, start: first, transition_frames: 4, decision_lag: 0, and no heading_tau / heading_source / transition_jump /
+# single_path_radius.
 model:
   length: 10               # D, frames per clip
   n_clusters: 10           # M
@@ -31,6 +32,8 @@ model:
   transition_jump: 0.5     # a path step leaves the action graph with this probability (null: edges only, the thesis)
   single_path_radius: 1.0  # the best path plays alone within this many median template spacings (null: eq. 23 always)
   transition_frames: 8     # frames over which each junction's pose offset decays (thesis-style default 4)
+  decision_lag: 1          # play each observation's clips one observation late, read off the next one's paths
+                           # (one hop, 83 ms, more latency live; 0: at once, the thesis)
 
 # the baselines' settings the same evaluation chose on training data (same heading and playback options)
 baselines:

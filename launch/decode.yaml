@@ -16,6 +16,7 @@ launch:
 - arg: {name: compose, default: "false", description: "feature_extractor, hmm_decoder and blender in one process (container 'decoding', intra-process delivery) instead of three"}
 # compose:=false runs each node as its own process (the design's independent processes, the
 # default); true loads all three into one container, which the supervisor respawns as a whole.
+- arg: {name: decision_lag, default: "-1", description: "observations hmm_decoder's decisions wait for: -1 the model's own (sparsemocap train's default: 1, one hop later and a little more accurate), 0 at once"}
 - arg: {name: decode_prefix, default: "", description: "command the decoding process(es) run through, e.g. 'chrt -f 10' (real-time priority, where permitted)"}
 - container:
     name: decoding
@@ -26,7 +27,8 @@ launch:
     composable_node:
     - {pkg: sparsemocap, exec: feature_extractor, name: feature_extractor,
        param: [{from: "$(find-config feature_extractor.yaml)"}, {name: model, value: "$(var model)"}]}
-    - {pkg: sparsemocap, exec: hmm_decoder, name: hmm_decoder, param: [{name: model, value: "$(var model)"}]}
+    - {pkg: sparsemocap, exec: hmm_decoder, name: hmm_decoder,
+       param: [{name: model, value: "$(var model)"}, {name: decision_lag, value: $(var decision_lag)}]}
     - {pkg: sparsemocap, exec: blender, name: blender, param: [{name: model, value: "$(var model)"}]}
 - group:
   - node: {pkg: sparsemocap, exec: baseline_decoder, name: knn_decoder, respawn: $(var respawn), if: $(var baselines),

@@ -12,6 +12,7 @@ launch:
 - arg: {name: models, default: "$(env SPARSEMOCAP_MODELS models)", description: "folder of the model artifacts, or the methods file of sparsemocap train"}
 - arg: {name: baselines, default: "false", description: "also run the four baseline decoders"}
 - arg: {name: compose, default: "false", description: "the decoding chain in one process (true) or one process per node"}
+- arg: {name: decision_lag, default: "-1", description: "observations hmm_decoder's decisions wait for: -1 the model's own (sparsemocap train's default: 1, one hop later and a little more accurate), 0 at once"}
 - arg: {name: decode_prefix, default: "", description: "command the decoding process(es) run through, e.g. 'chrt -f 10'"}
 - arg: {name: truth, default: "true", description: "publish the trial as truth/pose"}
 - arg: {name: truth_offset_s, default: "0.0", description: "sources without sim/start: trial start after the first sample (virtual_wiimote: its rest_s, 3.0)"}
@@ -29,7 +30,7 @@ launch:
     - {name: wait_for_topics, value: "$(var wait_for_topics)"}
 - include:
     file: "$(dirname)/decode.yaml"
-    arg: [{name: models, value: "$(var models)"}, {name: baselines, value: "$(var baselines)"}, {name: compose, value: "$(var compose)"},
+    arg: [{name: models, value: "$(var models)"}, {name: baselines, value: "$(var baselines)"}, {name: compose, value: "$(var compose)"}, {name: decision_lag, value: "$(var decision_lag)"},
           {name: decode_prefix, value: "$(var decode_prefix)"}]
 - node:
     pkg: sparsemocap

@@ -9,6 +9,10 @@ Parameters
 ----------
 model : str (required)
     Model artifact.
+decision_lag : int, default -1
+    Observations each decision waits for (fixed-lag smoothing, the model's
+    ``decision_lag``); -1 keeps the model's own. 0 plays every observation at
+    once: one hop (83 ms) less latency for a model trained with lag 1.
 
 Topics: subscribes ``observation`` (sparsemocap_msgs/Observation); publishes ``paths``
 (sparsemocap_msgs/DecodedPaths: graph states per path and step, log scores, blend
@@ -18,6 +22,7 @@ weights, category, stopped, per-path end offsets for playback="aligned").
 from __future__ import annotations
 
 from sparsemocap.graph.node import Node
+from sparsemocap.graph.params import ParameterError
 from sparsemocap.nodes.feature_extractor import load_node_model
 from sparsemocap.pipeline.messages import DecodedPaths, Observation, header, stamp_of
 from sparsemocap.pipeline.realtime import settle_gc
@@ -29,7 +34,15 @@ __all__ = ["HmmDecoder"]
 class HmmDecoder(Node):
     def __init__(self, options=None):
         super().__init__("hmm_decoder", options=options)
-        self.decoder = PathDecoder(load_node_model(self))
+        model = load_node_model(self)
+        lag = self.declare_parameter("decision_lag", -1, "observations each decision waits for (-1: the model's)")
+        if lag != -1:
+            if not 0 <= lag < model.window:
+                raise ParameterError(f"node '{self.get_fully_qualified_name()}': parameter 'decision_lag' must be -1 "
+                                     f"(the model's) or 0..{model.window - 1} (below the model's Viterbi window "
+                                     f"{model.window}). Got {lag!r} instead.")
+            model.set_params(decision_lag=lag)
+        self.decoder = PathDecoder(model)
         self.pub = self.create_publisher(DecodedPaths, "paths", 100)
         self.create_subscription(Observation, "observation", self.on_observation, 100)
         settle_gc()  # the loaded model is never traced by a collection again (full ones took ~100 ms)

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 from sparsemocap.model.clips import Take
+from sparsemocap.model.hmm import ClipHMM
 from sparsemocap.motion import quat
 
 PARENTS = np.array([-1, 0, 1, 0, 3])
@@ -65,3 +67,15 @@ def make_take(name: str, category: str, n_frames: int, freq: float, amps=(0.8, 0
     gyro = np.concatenate([quat.to_rotvec(dq) * fps, np.zeros((1, len(SITES), 3))])
     gyro[-1] = gyro[-2]
     return Take(name, category, fps, rot, root, pos, acc, gyro, PARENTS.copy())
+
+
+def random_hmm(n=8, M=3, seed=8, start="uniform", density=0.4) -> ClipHMM:
+    """A small random strongly connected HMM (a ring plus random edges) over M hard-emission clusters."""
+    rng = np.random.default_rng(seed)
+    A = rng.random((n, n)) < density
+    A[np.arange(n), (np.arange(n) + 1) % n] = True  # a ring keeps it strongly connected
+    r, c = np.nonzero(A)
+    dist = sp.csr_matrix((rng.random(len(r)) * 0.19, (r, c)), shape=(n, n))
+    disc = rng.random((n, M))
+    disc /= disc.max(1, keepdims=True)
+    return ClipHMM(threshold=0.2, start=start).fit(dist, disc)

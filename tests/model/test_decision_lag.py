@@ -4,13 +4,12 @@ import itertools
 
 import numpy as np
 import pytest
-import scipy.sparse as sp
+from synth import random_hmm
 
 from sparsemocap.model import ReconstructionModel
 from sparsemocap.model.blend import Blender
 from sparsemocap.model.clips import sensor_windows
 from sparsemocap.model.decode import DecodedPaths, FixedLagDecision, WindowedViterbi, lagged_paths
-from sparsemocap.model.hmm import ClipHMM
 
 
 def _paths(rows, weights, scores=None):
@@ -63,20 +62,9 @@ def test_fixed_lag_decision_delays_by_lag_and_flushes_the_rest_in_order():
             FixedLagDecision(bad)
 
 
-def _ring_hmm(n=4, M=3, seed=3):
-    rng = np.random.default_rng(seed)
-    A = rng.random((n, n)) < 0.6
-    A[np.arange(n), (np.arange(n) + 1) % n] = True
-    r, c = np.nonzero(A)
-    dist = sp.csr_matrix((rng.random(len(r)) * 0.19, (r, c)), shape=(n, n))
-    disc = rng.random((n, M))
-    disc /= disc.max(1, keepdims=True)
-    return ClipHMM(threshold=0.2, start="uniform").fit(dist, disc)
-
-
 def test_the_lagged_best_state_is_that_of_the_most_likely_sequence_by_brute_force():
     """State at t − 1 of the single most likely state sequence given observations 0..t, by enumerating them all."""
-    hmm = _ring_hmm()
+    hmm = random_hmm(n=4, seed=3, density=0.6)
     n = len(hmm.log_start_)
     log_a = np.full((n, n), -np.inf)
     coo = hmm.log_trans_.tocoo()

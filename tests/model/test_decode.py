@@ -1,20 +1,10 @@
 import numpy as np
 import scipy.sparse as sp
+from synth import random_hmm as _random_hmm
 
 from sparsemocap.model.decode import WindowedViterbi, select_paths
 from sparsemocap.model.hmm import (ClipHMM, best_predecessors, csr_row_positions, max_product_forward, max_product_scores,
                                    max_product_step, viterbi_topk)
-
-
-def _random_hmm(n=8, M=3, seed=8, start="uniform"):
-    rng = np.random.default_rng(seed)
-    A = rng.random((n, n)) < 0.4
-    A[np.arange(n), (np.arange(n) + 1) % n] = True  # a ring keeps it strongly connected
-    r, c = np.nonzero(A)
-    dist = sp.csr_matrix((rng.random(len(r)) * 0.19, (r, c)), shape=(n, n))
-    disc = rng.random((n, M))
-    disc /= disc.max(1, keepdims=True)
-    return ClipHMM(threshold=0.2, start=start).fit(dist, disc)
 
 
 def test_select_paths_by_hand():

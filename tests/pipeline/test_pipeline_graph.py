@@ -22,13 +22,13 @@ pytestmark = pytest.mark.timeout(180)
 HOLD_S, DURATION_S = 1.0, 3.0
 
 
-def run_lockstep(models, compose: str = "false"):
+def run_lockstep(models, compose: str = "false", *args: str):
     """02_02 in lock-step with the subject stopping at 1.0 s (held until 3.0 s): our poses, the start
-    stamp, the graph's node names and the launcher's output lines."""
+    stamp, the graph's node names and the launcher's output lines. ``args``: more launch arguments."""
     g = private_graph()
     run = Launch(g, "launch/sim.yaml", f"models:={models}", "viz:=false", "truth:=false", "rate_factor:=0",
                  f"hold_after_s:={HOLD_S}", f"duration_s:={DURATION_S}", f"compose:={compose}",
-                 "wait_for_topics:=[observation, paths, pose]")
+                 "wait_for_topics:=[observation, paths, pose]", *args)
     try:
         run.wait_daemon()
         probe = Probe(g, {"pose": SkeletonPose, "sim/start": Header})
@@ -95,20 +95,32 @@ def test_a_late_decision_in_the_graph_equals_offline_and_keeps_each_frame_s_stam
     model = load_model(models / "ours.smc")
     model.set_params(decision_lag=1)
     save_model(tmp_path / "ours.smc", model)
-    poses, t0, _, _ = run_lockstep(tmp_path)
-    motion = sim.hold_after(sim.load_trial("02_02"), HOLD_S, DURATION_S)
-    samples = sim.device_samples(motion, seed=2)
-    rec = {s: (t0 + np.round(v.times * 1e9).astype(np.int64), v.accel, v.gyro) for s, v in samples.items()}
-    origin, frames = stream.frames_from_samples(rec, list(samples))
-    rot_off, root_off = model.reconstruct(frames)
-    rot_now, _ = load_model(models / "ours.smc").reconstruct(frames)
-    assert not np.array_equal(rot_off, rot_now)  # the lag changed what is played: the comparison means something
-    rot = np.stack([pose_arrays(p)[0] for p in poses])
-    assert len(poses) >= len(frames) - 10 - model.hop_  # the last observation waits for one that never comes
-    np.testing.assert_array_equal(rot, rot_off[:len(rot)])
-    np.testing.assert_array_equal(np.stack([pose_arrays(p)[1] for p in poses]), root_off[:len(rot)])
-    k = np.round((np.array([stamp_of(p) for p in poses]) - origin) * 60 / 1e9)
-    np.testing.assert_array_equal(k, np.arange(len(poses)))
+    lagged = {}
+    for override in ("-1", "0"):  # the model's own lag, and hmm_decoder's parameter turning it off
+        poses, t0, _, _ = run_lockstep(tmp_path, "false", f"decision_lag:={override}")
+        motion = sim.hold_after(sim.load_trial("02_02"), HOLD_S, DURATION_S)
+        samples = sim.device_samples(motion, seed=2)
+        rec = {s: (t0 + np.round(v.times * 1e9).astype(np.int64), v.accel, v.gyro) for s, v in samples.items()}
+        origin, frames = stream.frames_from_samples(rec, list(samples))
+        rot_off, root_off = (model if override == "-1" else load_model(models / "ours.smc")).reconstruct(frames)
+        rot = np.stack([pose_arrays(p)[0] for p in poses])
+        lagged[override] = rot
+        assert len(poses) >= len(frames) - 10 - model.hop_  # with the lag the last observation waits for one more
+        np.testing.assert_array_equal(rot, rot_off[:len(rot)])
+        np.testing.assert_array_equal(np.stack([pose_arrays(p)[1] for p in poses]), root_off[:len(rot)])
+        k = np.round((np.array([stamp_of(p) for p in poses]) - origin) * 60 / 1e9)
+        np.testing.assert_array_equal(k, np.arange(len(poses)))
+    n = min(len(r) for r in lagged.values())
+    assert not np.array_equal(lagged["-1"][:n], lagged["0"][:n])  # the lag changed what is played
+
+
+def test_a_decision_lag_the_model_cannot_reach_stops_the_decoder(models):
+    g = private_graph()
+    run = Launch(g, "launch/sim.yaml", f"models:={models}", "viz:=false", "truth:=false", "decision_lag:=3")
+    try:
+        run.expect(r"parameter 'decision_lag' must be -1 \(the model's\) or 0\.\.2", timeout=60)
+    finally:
+        run.stop()
 
 
 def test_stopped_subject_holds_the_pose(lockstep_run):
