@@ -955,36 +955,74 @@ def parse_launch_text(text: str, arguments: Mapping[str, str] | None = None, *,
 
 
 def declared_arguments(path: str | os.PathLike) -> list[LaunchArgument]:
-    """The ``arg`` entities of a launch file (and its groups), without evaluating anything else."""
+    """The ``arg`` entities of a launch file, its groups and the files it includes, without evaluating the rest.
+
+    As ``ros2 launch --show-args``: an included file's arguments are listed too
+    (they are set from the command line like the file's own), once per name,
+    the outermost declaration first; those the ``include`` sets itself (its
+    ``arg:`` list) are not, since the command line cannot reach them. An
+    include whose path names a launch argument is followed with that
+    argument's default (``source_$(var source).yaml``: the default source's).
+    """
     try:
         file = resolve_launch_path(path, Path.cwd())
     except FileNotFoundError as exc:
         raise LaunchError(str(exc)) from None
-    label = _label(file)
-    ctx = _Context(file, label, (), {}, "/", _Shared(executables={}))
-    root = _compose(file.read_text(), label, ())
     out: list[LaunchArgument] = []
+    seen: set[str] = set()
+    raw = lambda n: n.value if isinstance(n, ScalarNode) else None  # noqa: E731
 
-    def walk(seq: Node) -> None:
-        if not isinstance(seq, SequenceNode):
-            return
-        for item in seq.value:
-            if not isinstance(item, MappingNode) or len(item.value) != 1:
-                continue
-            knode, body = item.value[0]
-            if knode.value == "group":
-                walk(body if isinstance(body, SequenceNode) else dict((k.value, v) for k, v in getattr(body, "value", [])).get("launch"))
-            elif knode.value == "arg" and isinstance(body, MappingNode):
-                d = {k.value: v for k, v in body.value}
-                raw = lambda n: n.value if isinstance(n, ScalarNode) else None  # noqa: E731
-                choices = tuple(raw(v) for c in getattr(d.get("choice"), "value", []) for k, v in getattr(c, "value", []) if k.value == "value")
-                out.append(LaunchArgument(name=raw(d.get("name")) if d.get("name") else "?",
-                                          default=raw(d["default"]) if "default" in d else None,
-                                          description=raw(d["description"]) if "description" in d else "",
-                                          choices=choices, where=str(_where(body, ctx))))
+    def collect(file: Path, given: dict, stack: tuple[Path, ...]) -> None:
+        label = _label(file)
+        ctx = _Context(file, label, (), {k: v for k, v in given.items() if v is not None}, "/", _Shared(executables={}))
+        root = _compose(file.read_text(), label, ())
 
-    if isinstance(root, MappingNode):
-        for k, v in root.value:
-            if k.value == "launch":
-                walk(v)
+        def walk(seq: Node) -> None:
+            if not isinstance(seq, SequenceNode):
+                return
+            for item in seq.value:
+                if not isinstance(item, MappingNode) or len(item.value) != 1:
+                    continue
+                knode, body = item.value[0]
+                if knode.value == "group":
+                    walk(body if isinstance(body, SequenceNode) else dict((k.value, v) for k, v in getattr(body, "value", [])).get("launch"))
+                elif knode.value == "include" and isinstance(body, MappingNode):
+                    d = {k.value: v for k, v in body.value}
+                    try:
+                        name = ctx.substitute(raw(d.get("file")) or "", _where(body, ctx))
+                        child = resolve_launch_path(name, file.parent)
+                    except (LaunchError, FileNotFoundError):
+                        continue  # a path that depends on an argument's value: nothing to list without it
+                    if child in stack:
+                        continue  # the launch itself reports the cycle
+                    passed = {}
+                    for a in getattr(d.get("arg"), "value", []):
+                        rec = {k.value: raw(v) for k, v in getattr(a, "value", [])}
+                        try:
+                            passed[rec.get("name")] = ctx.substitute(rec.get("value") or "", _where(a, ctx))
+                        except LaunchError:
+                            passed[rec.get("name")] = None  # hidden all the same; its value is unknown here
+                    collect(child, passed, stack + (child,))
+                elif knode.value == "arg" and isinstance(body, MappingNode):
+                    d = {k.value: v for k, v in body.value}
+                    name = raw(d.get("name")) if d.get("name") else "?"
+                    if name in seen or name in given:
+                        continue
+                    seen.add(name)
+                    if raw(d.get("default")) is not None:  # later includes' paths may name it: follow its default
+                        try:
+                            ctx.vars.setdefault(name, ctx.substitute(raw(d["default"]), _where(body, ctx)))
+                        except LaunchError:
+                            pass
+                    choices = tuple(raw(v) for c in getattr(d.get("choice"), "value", []) for k, v in getattr(c, "value", []) if k.value == "value")
+                    out.append(LaunchArgument(name=name, default=raw(d["default"]) if "default" in d else None,
+                                              description=raw(d["description"]) if "description" in d else "",
+                                              choices=choices, where=str(_where(body, ctx))))
+
+        if isinstance(root, MappingNode):
+            for k, v in root.value:
+                if k.value == "launch":
+                    walk(v)
+
+    collect(file, {}, (file,))
     return out

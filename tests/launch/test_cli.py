@@ -45,6 +45,32 @@ def test_show_args_lists_names_defaults_choices(launch_file, capsys):
     assert "'site': sensor site" in out and "(required)" in out
 
 
+def test_show_args_lists_the_included_files_arguments_the_command_line_reaches(tmp_path, capsys):
+    """As ros2 launch --show-args: arguments of included files are listed once, outermost first, except those
+    the include sets itself; an include path naming an argument is followed with its default."""
+    (tmp_path / "leaf_a.yaml").write_text('launch:\n- arg: {name: rate, default: "10", description: "leaf rate"}\n')
+    (tmp_path / "mid.yaml").write_text(
+        'launch:\n'
+        '- arg: {name: kind, default: "a", description: "which leaf"}\n'
+        '- arg: {name: depth, default: "1", description: "mid depth"}\n'
+        '- arg: {name: fixed, default: "x", description: "set by the top file"}\n'
+        '- include: {file: "$(dirname)/leaf_$(var kind).yaml"}\n')
+    (tmp_path / "top.yaml").write_text(
+        'launch:\n'
+        '- arg: {name: depth, default: "2", description: "top depth"}\n'
+        '- include:\n'
+        '    file: "$(dirname)/mid.yaml"\n'
+        '    arg: [{name: fixed, value: "y"}]\n')
+    assert main(["launch", "--show-args", str(tmp_path / "top.yaml")]) == 0
+    out = capsys.readouterr().out
+    names = [line.split("'")[1] for line in out.splitlines() if line.startswith("'")]
+    assert names == ["depth", "kind", "rate"]
+    assert "'depth': top depth" in out and "mid depth" not in out
+    for name, value in (("kind", "a"), ("rate", "10")):  # each is really a launch argument of top.yaml
+        assert main(["launch", "--print", str(tmp_path / "top.yaml"), f"{name}:={value}"]) == 0
+    capsys.readouterr()
+
+
 def test_print_shows_resolved_processes_without_starting(launch_file, capsys):
     assert main(["launch", "--print", str(launch_file), "site:=left_wrist", "trial:=02_03"]) == 0
     out = capsys.readouterr().out
