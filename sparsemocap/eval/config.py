@@ -232,6 +232,19 @@ def _validate_eval(cfg, where, lines):
     _check_model_params(cfg["mixed"]["params"], where, lines, ("mixed", "params"))
     for name, v in cfg["mixed"]["variants"].items():
         _check_model_params(v, where, lines, ("mixed", "variants", name), candidates=True)
+    # every candidate of ours as the protocol builds it (params, then a motion's, then the variant's values);
+    # a conflict the params have without any variant is blamed on them
+    ours = cfg["methods"]["ours"]["params"]
+    _check_model_combinations(ours, {}, where, lines, ("methods", "ours", "params"))
+    for i, m in enumerate(cfg["motions"]):
+        _check_model_combinations({**ours, **m["params"]}, {}, where, lines, ("motions", i, "params"))
+        for name, v in cfg["methods"]["ours"]["variants"].items():
+            _check_model_combinations({**ours, **m["params"]}, v, where, lines, ("methods", "ours", "variants", name),
+                                      f"(with the params of motion {m['name']!r})")
+    _check_model_combinations({**ours, **cfg["mixed"]["params"]}, {}, where, lines, ("mixed", "params"))
+    for name, v in cfg["mixed"]["variants"].items():
+        _check_model_combinations({**ours, **cfg["mixed"]["params"]}, v, where, lines, ("mixed", "variants", name),
+                                  "(with the mixed model's params)")
     from .methods import BASELINES
     for name in ("knn", "pca", "lda", "polynomial"):
         spec = cfg["methods"][name]
@@ -282,7 +295,8 @@ def _check_params(cls, what, params, where, lines, path, candidates=False):
     instead."), so that a typo is refused at once instead of failing every
     candidate minutes into a run. With ``candidates`` a list value is a list of
     candidates, each checked and named by its index (``threshold[1]``).
-    Constraints between parameters (hop < length) need the data and stay in ``fit``.
+    Constraints between parameters (hop < length) are checked on whole candidates by
+    :func:`_check_model_combinations`; those that need the data stay in ``fit``.
     """
     from sklearn.utils._param_validation import InvalidParameterError
 
@@ -303,6 +317,20 @@ def _check_params(cls, what, params, where, lines, path, candidates=False):
 def _check_model_params(params, where, lines, path, candidates=False):
     from sparsemocap.model import ReconstructionModel
     _check_params(ReconstructionModel, "model", params, where, lines, path, candidates)
+
+
+def _check_model_combinations(base: dict, variant: dict, where, lines, path, context: str = ""):
+    """Refuse a candidate whose parameters conflict (``ReconstructionModel.check_combinations``), naming it."""
+    from sparsemocap.model import ReconstructionModel
+
+    from .methods import param_grid
+    for g in param_grid(variant):
+        try:
+            ReconstructionModel(**{**base, **g}).check_combinations()
+        except ValueError as e:
+            lists = {k: g[k] for k in variant if isinstance(variant[k], list)}
+            prefix = " ".join(x for x in (f"candidate {lists}" if lists else "", context) if x)
+            raise _err(where, lines, path, f"{prefix}: {e}" if prefix else str(e)) from None
 
 
 def _check_frames(cfg, where, lines):
@@ -367,6 +395,7 @@ def load_train_config(path) -> dict:
         if m in cfg["methods"][:i]:
             raise _err(where, lines, ("methods", i), f"method {m!r} is listed twice")
     _check_model_params(cfg["model"], where, lines, ("model",))
+    _check_model_combinations(cfg["model"], {}, where, lines, ("model",))
     for name, params in cfg["baselines"].items():
         _check_params(BASELINES[name], name, params, where, lines, ("baselines", name))
     cfg["_source"] = where

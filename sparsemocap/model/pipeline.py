@@ -386,18 +386,20 @@ class ReconstructionModel(BaseEstimator):
     def hop_(self) -> int:
         return self.length // 2 if self.hop is None else self.hop
 
-    def fit(self, takes: list[Take], y=None):
-        """Fit every stage on ``takes`` (list of :class:`Take`)."""
-        self._validate_params()
+    def check_combinations(self) -> None:
+        """Refuse parameters that are valid alone but not together (what needs no data; ``fit`` runs it first).
+
+        Raises
+        ------
+        ValueError
+            Naming the parameters and values that conflict.
+        """
         if self.hop_ >= self.length:
             raise ValueError(f"hop={self.hop_} must be smaller than length={self.length}")
         self._check_decision_lag()
-        clips = make_clips(takes, self.length, self.hop_)
         if self.category_source in ("features", "filter") and self.emission != "feature":
             raise ValueError(f"category_source={self.category_source!r} works on feature observations: it needs "
                              f"emission='feature', got emission={self.emission!r}")
-        if self.category_source == "filter":
-            switch_probability(self.category_dwell, self.hop_, clips.fps)  # refuses a dwell of one hop or less
         if self.transition_jump is not None:  # JumpViterbi: the exact carried lattice, without beams
             unsupported = {k: v for k, v in (("candidate_clusters", self.candidate_clusters),
                                              ("max_candidates", self.max_candidates))
@@ -411,6 +413,14 @@ class ReconstructionModel(BaseEstimator):
             raise ValueError(f"single_path_radius={self.single_path_radius} gates on the distance to the nearest "
                              f"state template in the feature emission's space: it needs emission='feature', got "
                              f"emission={self.emission!r}")
+
+    def fit(self, takes: list[Take], y=None):
+        """Fit every stage on ``takes`` (list of :class:`Take`)."""
+        self._validate_params()
+        self.check_combinations()
+        clips = make_clips(takes, self.length, self.hop_)
+        if self.category_source == "filter":
+            switch_probability(self.category_dwell, self.hop_, clips.fps)  # refuses a dwell of one hop or less
         if self.heading_source == "gyro":
             try:
                 site_weights(clips.sensors.shape[2], self.heading_sites)

@@ -48,6 +48,14 @@ BAD_EVAL_CONFIGS = [
     (GOOD + "mixed: {motions: [walking, swimming]}\n", r"mixed\.motions\[1\]: unknown motion 'swimming'"),
     ("motions:\n  - {name: walking, test: '02_02'}\n", r"motions\[0\]: key 'train' must list at least one trial"),
     (GOOD + "heading_alignment: per-frame\n", r"heading_alignment: must be sequence, start or none, got 'per-frame'"),
+    # valid one by one, not together: refused as the config loads, naming the candidate (no run first)
+    (GOOD + "methods:\n  ours:\n    variants:\n      late: {window: [1, 3], decision_lag: 1}\n",
+     r"eval\.yaml:6: methods\.ours\.variants\.late: candidate \{'window': 1\} \(with the params of motion 'walking'\): "
+     r"decision_lag=1 must be smaller than window=1"),
+    (GOOD + "methods:\n  ours:\n    params: {length: 10, hop: 10}\n",
+     r"eval\.yaml:5: methods\.ours\.params: hop=10 must be smaller than length=10"),
+    (GOOD + "mixed:\n  variants:\n    jump: {transition_jump: 0.5, candidate_clusters: 2}\n",
+     r"mixed\.variants\.jump: \(with the mixed model's params\): transition_jump=0\.5 decodes exactly"),
 ]
 
 
@@ -66,6 +74,9 @@ def test_train_config_bad_key_and_method(tmp_path):
         load_train_config(p)
     p = _write(tmp_path, "trails: ['02_01']\n", "train.yaml")
     with pytest.raises(ConfigError, match=r"train\.yaml:1: trails: unknown key 'trails'"):
+        load_train_config(p)
+    p = _write(tmp_path, "trials: ['02_01']\nmodel: {emission: hard, single_path_radius: 1.0}\n", "train.yaml")
+    with pytest.raises(ConfigError, match=r"train\.yaml:2: model: single_path_radius=1\.0 gates .* needs emission='feature'"):
         load_train_config(p)
 
 
