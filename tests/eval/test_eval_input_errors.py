@@ -107,8 +107,10 @@ selection: {{folds: 2}}
 methods:
   ours:
     params: {{n_clusters: 4}}
-    # a valid value of each parameter, but not together: fit refuses it on the data, so every fold and the test fail
-    variants: {{filter-without-features: {{category_source: filter}}}}
+    # valid in itself, but a mean dwell shorter than one observation at the data's frame rate: only fit can
+    # tell, so every fold and the test fail (parameters that conflict among themselves are refused as the
+    # config loads: test_config.py)
+    variants: {{short-dwell: {{emission: feature, category_source: filter, category_dwell: 0.05}}}}
   knn: {{k: 1}}
   polynomial: {{degree: 1}}
 motions:
@@ -132,11 +134,11 @@ def test_eval_exits_non_zero_when_a_chosen_candidate_failed_and_still_writes_eve
     assert "**Incomplete:** the chosen candidate of ours on walking failed" in md
     assert "| walking | **ours** | nan | nan | nan | nan |" in md
     ours_row = next(line for line in md.splitlines() if line.startswith("| walking | **ours** |"))
-    assert ours_row.endswith("| **FAILED** = ours:filter-without-features |")
+    assert ours_row.endswith("| **FAILED** = ours:short-dwell |")
     knn_row = next(line for line in md.splitlines() if line.startswith("| walking | knn |"))
     assert "FAILED" not in knn_row and "nan" not in knn_row
     failures = md.split("## Failures")[1]
-    assert "walking: ours[filter-without-features] failed: ValueError: category_source='filter'" in failures
+    assert "walking: ours[short-dwell] failed: ValueError: a mean dwell of 0.05 s must be longer than one observation" in failures
 
 
 def test_a_failed_variant_that_was_not_chosen_does_not_fail_the_run():
