@@ -15,7 +15,8 @@ Damage inside the data (a disk or copy error: a chunk failing its CRC or decompr
 a malformed record) is not silent: reading checks every chunk's CRC and raises
 :class:`BagDamaged` at the first bad one, after the good messages before it;
 ``summary(check=True)`` checks every chunk (decompression and CRC, no parsing); and
-:func:`recover_report` says what it had to leave out. A file that merely ends early
+:func:`recover_report` copies every good chunk, before and after the damage, and says
+what it had to leave out. A file that merely ends early
 (a killed recorder) is read up to its end without an error, as before.
 
 Times are integer nanoseconds: ``log_time_ns`` (when the recorder received the
@@ -81,6 +82,64 @@ def _damage_reason(exc: BaseException) -> str:
     if isinstance(exc, RecordLengthLimitExceeded):
         return "a record claims more bytes than the file has"
     return f"a malformed record ({type(exc).__name__}: {exc})"
+
+
+def _next_good_chunk(f: BinaryIO, start: int, size: int) -> int | None:
+    """Offset of the first chunk record at or after ``start`` that parses and passes its CRC, or None.
+
+    After bytes that do not parse there is no record boundary to follow: every chunk
+    opcode byte is tried, and only a whole chunk whose uncompressed CRC matches is taken
+    (random bytes pass a 32-bit CRC about once in 4·10⁹ tries).
+    """
+    import mmap
+
+    if size - start < 9:
+        return None
+    with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as data:
+        pos = start
+        while True:
+            pos = data.find(bytes([Opcode.CHUNK]), pos)
+            if pos < 0 or pos + 9 > size:
+                return None
+            (length,) = struct.unpack_from("<Q", data, pos + 1)
+            if pos + 9 + length <= size:
+                try:
+                    rec = next(StreamReader(io.BytesIO(data[pos:pos + 9 + length]), skip_magic=True,
+                                            emit_chunks=True).records)
+                    if isinstance(rec, Chunk) and rec.uncompressed_crc != 0:
+                        breakup_chunk(rec, validate_crc=True)
+                        return pos
+                except Exception:  # noqa: BLE001 - not a chunk after all; try the next opcode byte
+                    pass
+            pos += 1
+
+
+def _read_indexed_chunk(f: BinaryIO, start: int, index_length: int, size: int):
+    """The records of the chunk a chunk index entry points at: ``(records, "", end)`` or ``(None, reason, end)``.
+
+    The record's own length prefix is tried first and the index's ``chunk_length`` second
+    (either field may be the damaged one); a chunk counts only if it decompresses and passes
+    its CRC.
+    """
+    why = "the chunk index points outside the file"
+    lengths = []
+    if 0 <= start <= size - 9:
+        own = struct.unpack("<Q", os.pread(f.fileno(), 9, start)[1:9])[0] + 9
+        lengths.append(own)
+    lengths.append(index_length)
+    for length in dict.fromkeys(lengths):
+        if not (0 <= start and 9 <= length <= size - start):
+            continue
+        raw = os.pread(f.fileno(), length, start)
+        raw = raw[:1] + struct.pack("<Q", length - 9) + raw[9:]  # the length tried, whatever the prefix says
+        try:
+            record = next(StreamReader(io.BytesIO(raw), skip_magic=True, emit_chunks=True).records)
+            if not isinstance(record, Chunk):
+                raise McapError(f"no chunk record at byte {start}, where the chunk index puts one")
+            return breakup_chunk(record, validate_crc=True), "", start + length
+        except Exception as exc:  # noqa: BLE001 - bad bytes; the other length may still read
+            why = _damage_reason(exc)
+    return None, why, start + max(9, min(index_length, max(size - start, 9)))
 
 
 def _runs_past_end(f: BinaryIO, offset: int, size: int) -> bool:
@@ -418,7 +477,7 @@ class BagReader:
             self._complete = s is not None
             if s is not None and s.chunk_indexes and s.statistics is not None:
                 self._summary = s  # indexed reading; otherwise a linear scan
-        except (McapError, OSError, ValueError, EOFError, IndexError, KeyError, AssertionError) as exc:  # no valid footer
+        except Exception as exc:  # noqa: BLE001 - any summary that does not parse (struct.error too): read linearly
             self._summary_error = exc
         self._scan_chunks = 0
         self.scan_stop: tuple[int, str, bool] | None = None  # last scan: (offset, reason, truncated) if it stopped early
@@ -517,6 +576,8 @@ class BagReader:
 
     def _check_chunk(self, f: BinaryIO, ci) -> str:
         """Why the chunk that ``ci`` indexes is unreadable, or "" if it is fine."""
+        if not (0 <= ci.chunk_start_offset and 9 <= ci.chunk_length <= self._size - ci.chunk_start_offset):
+            return f"the chunk index points outside the file ({ci.chunk_length} bytes at byte {ci.chunk_start_offset})"
         f.seek(ci.chunk_start_offset)
         raw = f.read(ci.chunk_length)  # bounded by the index, so a bad length field cannot ask for gigabytes
         if len(raw) < 9 or raw[0] != Opcode.CHUNK:
@@ -538,48 +599,104 @@ class BagReader:
             return f"a chunk does not decompress ({type(exc).__name__}: {exc})"
         return ""
 
-    def _scan(self) -> Iterator[BagRecord]:
-        """Linear read of every complete chunk (and loose message), stopping at the first damage."""
+    def _scan(self, resync: bool = False) -> Iterator[BagRecord]:
+        """Linear read of every complete chunk (and loose message), stopping at the first damage.
+
+        With ``resync`` (``recover``) damage does not end the read; each skipped stretch is in
+        ``scan_skipped`` (start offset, resume offset, reason). A file with its summary section
+        is read chunk by chunk at the offsets its chunk index gives, skipping any chunk that does
+        not read or fails its CRC (bytes between chunks, such as message indexes, do not matter
+        then). Without one, a chunk failing its CRC or decompression is skipped, and after bytes
+        that do not parse (or an opcode MCAP does not define) the read resumes at the next chunk
+        that parses and passes its CRC.
+        """
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
         chunks = 0
         self.scan_stop = None
+        self.scan_skipped: list[tuple[int, int, str]] = []
+        if resync and self._summary is not None and self._summary.chunk_indexes:
+            schemas.update(self._summary.schemas)
+            channels.update(self._summary.channels)
+            with open(self.path, "rb") as f:
+                for ci in sorted(self._summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+                    start = ci.chunk_start_offset
+                    inner, why, end = _read_indexed_chunk(f, start, ci.chunk_length, self._size)
+                    if inner is None:  # this chunk is lost; the others are not
+                        self.scan_skipped.append((start, end, why))
+                        continue
+                    chunks += 1
+                    self._scan_chunks = max(self._scan_chunks, chunks)
+                    for r in inner:
+                        rec = self._absorb(r, schemas, channels)
+                        if rec is not None:
+                            yield rec
+            return
+        known = {int(op) for op in Opcode}
         with open(self.path, "rb") as f:
-            stream = StreamReader(f, emit_chunks=True, record_size_limit=max(self._size, 1))
-            records = stream.records
+            start = None  # None: the file's start (its magic); else the offset of a record to resume at
             while True:
-                offset = f.tell()  # the stream reads exactly each record: this is where the next one starts
-                try:
-                    record = next(records)
-                    inner = breakup_chunk(record, validate_crc=True) if isinstance(record, Chunk) else [record]
+                f.seek(0 if start is None else start)
+                stream = StreamReader(f, skip_magic=start is not None, emit_chunks=True,
+                                      record_size_limit=max(self._size, 1))
+                records = stream.records
+                while True:
+                    offset = f.tell()  # the stream reads exactly each record: this is where the next one starts
+                    try:
+                        op = os.pread(f.fileno(), 1, offset) if resync and offset >= 8 else b""
+                        if op and op[0] not in known:  # the stream would skip it as an unknown record: misaligned
+                            raise McapError(f"opcode {op[0]:#04x} is not one MCAP defines")
+                        record = next(records)
+                    except StopIteration:
+                        return
+                    except Exception as exc:  # noqa: BLE001 - a record that does not parse
+                        broken = (offset, exc)
+                        break
+                    try:
+                        inner = breakup_chunk(record, validate_crc=True) if isinstance(record, Chunk) else [record]
+                    except Exception as exc:  # noqa: BLE001 - a chunk whose bytes are bad; its length was fine
+                        if not resync:
+                            self.scan_stop = (offset, _damage_reason(exc), False)
+                            return
+                        self.scan_skipped.append((offset, f.tell(), _damage_reason(exc)))
+                        continue
                     if isinstance(record, Chunk):
                         chunks += 1
                         self._scan_chunks = max(self._scan_chunks, chunks)
-                except StopIteration:
+                    for r in inner:
+                        if isinstance(r, Footer):
+                            return
+                        rec = self._absorb(r, schemas, channels)
+                        if rec is not None:
+                            yield rec
+                offset, exc = broken
+                early = _runs_past_end(f, offset, self._size)
+                reason = "the file ends inside a record" if early else _damage_reason(exc)
+                resume = _next_good_chunk(f, offset + 1, self._size) if resync else None
+                if resume is None:  # nothing readable follows: the end of the readable part
+                    self.scan_stop = (offset, reason, early)
                     return
-                except Exception as exc:  # noqa: BLE001 - any damage ends the readable part
-                    early = _runs_past_end(f, offset, self._size)
-                    self.scan_stop = (offset, "the file ends inside a record" if early else _damage_reason(exc), early)
-                    return
-                for r in inner:
-                    if isinstance(r, Schema):
-                        schemas[r.id] = r
-                    elif isinstance(r, Channel):
-                        channels[r.id] = r
-                        if r.metadata.get(QOS_KEY):
-                            self._qos_text[r.topic] = r.metadata[QOS_KEY]
-                        sc = schemas.get(r.schema_id)
-                        if sc is not None:
-                            self.topic_types[r.topic] = sc.name
-                            self.schemas[sc.name] = sc.data.decode("utf-8", "replace")
-                    elif isinstance(r, Message):
-                        ch = channels.get(r.channel_id)
-                        if ch is None:
-                            continue
-                        sc = schemas.get(ch.schema_id)
-                        yield BagRecord(ch.topic, sc.name if sc else "", r.data, r.log_time, r.publish_time)
-                    elif isinstance(r, Footer):
-                        return
+                self.scan_skipped.append((offset, resume, _damage_reason(exc)))
+                start = resume
+
+    def _absorb(self, r, schemas: dict, channels: dict) -> BagRecord | None:
+        """One record read from the data: a schema or channel is remembered, a message returned as a BagRecord."""
+        if isinstance(r, Schema):
+            schemas[r.id] = r
+        elif isinstance(r, Channel):
+            channels[r.id] = r
+            if r.metadata.get(QOS_KEY):
+                self._qos_text[r.topic] = r.metadata[QOS_KEY]
+            sc = schemas.get(r.schema_id)
+            if sc is not None:
+                self.topic_types[r.topic] = sc.name
+                self.schemas[sc.name] = sc.data.decode("utf-8", "replace")
+        elif isinstance(r, Message):
+            ch = channels.get(r.channel_id)
+            if ch is not None:
+                sc = schemas.get(ch.schema_id)
+                return BagRecord(ch.topic, sc.name if sc else "", r.data, r.log_time, r.publish_time)
+        return None
 
     def qos_of(self, topic: str) -> list[QoSProfile]:
         """The QoS profiles recorded for ``topic`` (``[]`` if the recording has none, e.g. an older file).
@@ -644,17 +761,18 @@ class RecoveryReport:
     dst: str
     messages: int  # copied
     chunks: int  # complete chunks read
-    stopped_at: int | None = None  # byte offset of the first unreadable record; None: read to the end
-    reason: str = ""  # why it stopped there
+    stopped_at: int | None = None  # byte offset where the readable part ends; None: read to the end
+    reason: str = ""  # why it ends there
     truncated: bool = False  # the file just ends early (a killed recorder), no bad bytes seen
     expected_messages: int | None = None  # the summary's counts, when the file has one
     expected_chunks: int | None = None
     file_size: int = 0
+    skipped: list = field(default_factory=list)  # damaged stretches read past: (start, resume offset, reason)
 
     @property
     def damaged(self) -> bool:
-        """Bad bytes stopped the copy (not just the early end of a killed recorder's file)."""
-        return self.stopped_at is not None and not self.truncated
+        """Bad bytes cost messages (not just the early end of a killed recorder's file)."""
+        return bool(self.skipped) or (self.stopped_at is not None and not self.truncated)
 
     def format(self) -> str:
         """``recovered N messages (C chunks) from SRC into DST``."""
@@ -662,15 +780,22 @@ class RecoveryReport:
 
     def left_out(self) -> str:
         """One line naming the file and what was not copied and why; "" if everything was."""
-        if self.stopped_at is None:
+        parts = []
+        if self.skipped:
+            ranges = ", ".join(f"bytes {a}-{b}" for a, b, _ in self.skipped)
+            reasons = "; ".join(dict.fromkeys(r for _, _, r in self.skipped))
+            parts.append(f"damaged: skipped {len(self.skipped)} stretch(es) ({ranges}) and copied what follows: {reasons}")
+        if self.stopped_at is not None:
+            rest = f"{self.file_size - self.stopped_at} bytes from byte {self.stopped_at} on"
+            parts.append(f"the file ends early (a partial last record): {rest} not copied" if self.truncated else
+                         f"damaged at byte {self.stopped_at}: {self.reason}; skipped {rest}")
+        if not parts:
             return ""
-        rest = f"{self.file_size - self.stopped_at} bytes from byte {self.stopped_at} on"
         if self.expected_messages is not None:
-            rest += (f" ({self.expected_chunks - self.chunks} of {self.expected_chunks} chunks, "
-                     f"{self.expected_messages - self.messages} of {self.expected_messages} messages by its summary)")
-        if self.truncated:
-            return f"{self.src}: the file ends early (a partial last record): {rest} not copied"
-        return f"{self.src}: damaged at byte {self.stopped_at}: {self.reason}; skipped {rest}"
+            parts.append(f"{self.expected_chunks - self.chunks} of {self.expected_chunks} chunks, "
+                         f"{self.expected_messages - self.messages} of {self.expected_messages} messages "
+                         f"not copied by its summary")
+        return f"{self.src}: " + "; ".join(parts)
 
 
 def recover(src: str | Path, dst: str | Path, compression: str = "zstd") -> int:
@@ -686,8 +811,9 @@ def recover(src: str | Path, dst: str | Path, compression: str = "zstd") -> int:
     Returns
     -------
     int
-        Number of messages recovered (everything up to the last complete chunk, or the
-        first damaged one). :func:`recover_report` also says what was left out.
+        Number of messages recovered: every chunk that reads and passes its CRC, up to
+        the last complete one; damaged stretches are skipped and the copy goes on after
+        them. :func:`recover_report` also says what was left out.
     """
     return recover_report(src, dst, compression).messages
 
@@ -702,7 +828,7 @@ def recover_report(src: str | Path, dst: str | Path, compression: str = "zstd") 
     tmp = dst.with_name(dst.name + ".part")
     try:
         with BagWriter(tmp, compression=compression, chunk_interval_s=None) as out:
-            for rec in reader._scan():  # linear, CRC-checked, stops at the first damage even if indexed
+            for rec in reader._scan(resync=True):  # linear, CRC-checked, past every damaged stretch
                 out.write(rec.topic, (rec.type, reader.schemas.get(rec.type, "")), rec.data, rec.log_time_ns,
                           rec.publish_time_ns, qos=reader.qos_of(rec.topic))
                 n += 1
@@ -710,10 +836,11 @@ def recover_report(src: str | Path, dst: str | Path, compression: str = "zstd") 
     finally:
         if tmp.exists():
             tmp.unlink()
-    report = RecoveryReport(str(src), str(dst), n, reader._scan_chunks, file_size=reader._size)
+    report = RecoveryReport(str(src), str(dst), n, reader._scan_chunks, file_size=reader._size,
+                            skipped=list(reader.scan_skipped))
     if reader.scan_stop is not None:
         report.stopped_at, report.reason, report.truncated = reader.scan_stop
-    if reader._summary is not None and report.stopped_at is not None:
+    if reader._summary is not None and (report.stopped_at is not None or report.skipped):
         # an indexed file has its whole data section: stopping inside it is damage, not an early end
         report.truncated = False
         report.expected_messages = reader._summary.statistics.message_count

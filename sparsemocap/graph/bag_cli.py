@@ -14,8 +14,8 @@ reproducible exactly.
 A recording damaged inside its data (a chunk failing its CRC or decompression) is
 named with the byte offset of the damage, never a traceback: ``play`` stops there
 after what was good (exit 1, saying how many it played), ``info`` checks every chunk
-and reports it (exit 1), ``recover`` copies what comes before it and says what it
-skipped (exit 1).
+and reports it (exit 1), ``recover`` copies every chunk that reads, before and after
+the damage, and says what it skipped (exit 1).
 """
 
 from __future__ import annotations
@@ -333,10 +333,10 @@ def register(subparsers) -> None:
                    help="read the summary section alone (fast on a huge file; damaged chunks go unnoticed)")
     i.set_defaults(func=_cmd_info)
 
-    rc = bs.add_parser("recover", help="rewrite a truncated recording as a complete file",
-                       description="Copy everything up to the last complete chunk (or the first damaged one) into "
-                                   "a new, complete file, and say what was left out; exit status 1 if damage "
-                                   "made it skip data.")
+    rc = bs.add_parser("recover", help="rewrite a truncated or damaged recording as a complete file",
+                       description="Copy every chunk that reads and passes its CRC, up to the last complete one, "
+                                   "into a new, complete file: damaged chunks are skipped and the copy goes on "
+                                   "after them. Says what was left out; exit status 1 if damage made it skip data.")
     rc.add_argument("file")
     rc.add_argument("-o", "--output", default=None, help="output file (default FILE.recovered.mcap)")
     rc.set_defaults(func=_cmd_recover)

@@ -149,20 +149,34 @@ def test_truncated_files_recover_a_prefix_at_every_cut(tmp_path):
     assert len(seen) > 5  # many distinct partial prefixes, chunk by chunk
 
 
-def test_corrupted_bytes_recover_a_prefix_without_crashing(tmp_path):
+def _in_order_within(got: list, written: list) -> bool:
+    """Whether ``got`` is ``written`` with some messages left out (none changed, none reordered)."""
+    it = iter(written)
+    return all(any(g == w for w in it) for g in got)
+
+
+def test_corrupted_bytes_recover_every_good_message_without_crashing(tmp_path):
     path = tmp_path / "run.mcap"
     written = write_sample(path, n=100, chunk_size=1000)
     data = path.read_bytes()
     rng = np.random.default_rng(0)
+    past = 0
     for case in range(40):
         bad = bytearray(data)
         for pos in rng.integers(8, len(data), size=1 + case % 3):
             bad[pos] ^= 1 << int(rng.integers(0, 8))
         src = tmp_path / "bad.mcap"
         src.write_bytes(bytes(bad))
+        try:  # what a reader that stops at the first damage gets: recover must get at least that
+            prefix = sum(1 for _ in BagReader(src))
+        except BagError:
+            prefix = 0
         n = recover(src, tmp_path / "out.mcap")
         got = [(r.topic, r.data, r.log_time_ns) for r in BagReader(tmp_path / "out.mcap")]
-        assert len(got) == n and got == written[:n], f"case {case}: not a prefix"
+        assert len(got) == n >= prefix, f"case {case}: fewer messages than before the damage"
+        assert _in_order_within(got, written), f"case {case}: a message changed or out of order"
+        past += n > prefix
+    assert past > 5  # in many cases the copy went on after the damage
 
 
 def test_recover_refuses_to_overwrite_its_input(tmp_path):

@@ -64,14 +64,21 @@ CASES = {
 
 @pytest.fixture(params=sorted(CASES))
 def damaged(request, tmp_path):
-    """(path, written): a recording damaged as the case says; its summary section is intact."""
+    """(path, written, survivors): a recording damaged as the case says (its summary section intact), and the
+    messages of the chunks the damage does not touch (by the chunks' byte ranges and times in the summary)."""
     case = CASES[request.param]
     path = tmp_path / "bad.mcap"
     written = write_bag(path, compression=case["compression"])
     offset = in_chunk_data(path, len(chunk_offsets(path)) // 2) if case["where"] == "chunk" else path.stat().st_size // 2
+    with open(path, "rb") as f:
+        index = make_reader(f).get_summary().chunk_indexes
+    hit = [(ci.message_start_time, ci.message_end_time) for ci in index
+           if ci.chunk_start_offset < offset + case["size"] and offset < ci.chunk_start_offset + ci.chunk_length]
+    assert hit, "the damage must fall in a chunk"
+    survivors = [w for w in written if not any(a <= w[2] <= b for a, b in hit)]
     damage(path, offset, case["size"])
     assert BagReader(path).complete  # the summary still reads: only reading the chunks shows the damage
-    return path, written
+    return path, written, survivors
 
 
 def read_until_damage(path) -> tuple[list, BagDamaged | None]:
@@ -85,7 +92,7 @@ def read_until_damage(path) -> tuple[list, BagDamaged | None]:
 
 
 def test_reading_stops_at_the_damage_with_a_bag_error_after_the_good_messages(damaged):
-    path, written = damaged
+    path, written, _ = damaged
     got, error = read_until_damage(path)
     assert error is not None, "damage read without an error"
     assert got == written[:len(got)] and 0 < len(got) < len(written)
@@ -93,7 +100,7 @@ def test_reading_stops_at_the_damage_with_a_bag_error_after_the_good_messages(da
 
 
 def test_summary_check_finds_the_damaged_chunks(damaged):
-    path, _ = damaged
+    path, _, _ = damaged
     s = BagReader(path).summary(check=True)
     assert not s.complete and s.damaged_chunks >= 1 and s.damage
     assert "Complete:     no (DAMAGED" in s.format()
@@ -108,14 +115,15 @@ def test_an_intact_file_checks_clean(tmp_path):
     assert recover_report(path, tmp_path / "copy.mcap").left_out() == ""
 
 
-def test_recover_report_says_what_it_skipped(damaged, tmp_path):
-    path, written = damaged
+def test_recover_copies_every_chunk_the_damage_does_not_touch_and_says_what_it_skipped(damaged, tmp_path):
+    path, written, survivors = damaged
     report = recover_report(path, tmp_path / "out.mcap")
     got = [(r.topic, r.data, r.log_time_ns) for r in BagReader(tmp_path / "out.mcap")]
-    assert got == written[:report.messages] and report.messages < len(written)
+    assert got == survivors and report.messages == len(survivors) < len(written)
+    assert got[-1] == written[-1]  # what follows the damage is there too, to the last message
     assert report.damaged and report.expected_messages == len(written)
     line = report.left_out()
-    assert str(path) in line and "skipped" in line and f"of {len(written)} messages" in line
+    assert str(path) in line and "skipped" in line and f"{len(written) - len(survivors)} of {len(written)} messages" in line
 
 
 def bag_verb(*argv) -> int:
@@ -127,7 +135,7 @@ def bag_verb(*argv) -> int:
 
 
 def test_info_and_recover_verbs_report_the_damage(damaged, tmp_path, capsys):
-    path, written = damaged
+    path, written, survivors = damaged
     assert bag_verb("info", str(path)) == 1
     out, err = capsys.readouterr()
     assert "Complete:     no (DAMAGED" in out and "Complete:     yes" not in out
@@ -137,7 +145,7 @@ def test_info_and_recover_verbs_report_the_damage(damaged, tmp_path, capsys):
     assert bag_verb("recover", str(path), "-o", str(tmp_path / "r.mcap")) == 1
     out, err = capsys.readouterr()
     n = int(out.split()[1])
-    assert 0 < n < len(written)
+    assert n == len(survivors) < len(written)
     assert err.count("\n") == 1 and str(path) in err and "skipped" in err and f"of {len(written)} messages" in err
 
 
@@ -176,3 +184,32 @@ def test_file_without_summary_early_end_is_not_damage_but_bad_bytes_are(tmp_path
     assert error is not None and str(killed) in str(error) and got == written[:len(got)]
     s = BagReader(killed).summary()
     assert not s.complete and f"stopped at byte {start}" in s.format()
+
+
+@pytest.mark.parametrize("where", ["chunk data", "chunk length"])
+def test_recover_of_a_killed_recorders_file_goes_on_after_bad_bytes(tmp_path, where):
+    """No summary to index the chunks: after a chunk failing its CRC, or a length field that sends the reader
+    astray, the copy resumes at the next chunk that reads; only the damaged chunk's messages are lost."""
+    path = tmp_path / "run.mcap"
+    written = write_bag(path)
+    chunks = chunk_offsets(path)
+    with open(path, "rb") as f:
+        index = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    last_start = chunks[-1][0]
+    killed = tmp_path / "killed.mcap"
+    killed.write_bytes(path.read_bytes()[:last_start])  # a killed recorder's file: whole chunks, no summary
+    k = len(chunks) // 2
+    start, length = chunks[k]
+    if where == "chunk data":
+        damage(killed, start + length // 2, 64)
+    else:  # the chunk's own length prefix: the stream cannot find the next record from it
+        data = bytearray(killed.read_bytes())
+        data[start + 1:start + 9] = (10 ** 9).to_bytes(8, "little")
+        killed.write_bytes(bytes(data))
+    lost = (index[k].message_start_time, index[k].message_end_time)
+    before_last = index[-1].message_start_time  # the partial last chunk was cut off whole
+    survivors = [w for w in written if not lost[0] <= w[2] <= lost[1] and w[2] < before_last]
+    report = recover_report(killed, tmp_path / "out.mcap")
+    got = [(r.topic, r.data, r.log_time_ns) for r in BagReader(tmp_path / "out.mcap")]
+    assert got == survivors and report.damaged and len(report.skipped) == 1
+    assert report.skipped[0][0] == start and "skipped 1 stretch" in report.left_out()
