@@ -42,6 +42,24 @@ def _sigterm_as_interrupt() -> None:
     signal.signal(signal.SIGTERM, handler)
 
 
+def _stop_spinning_on_signals(node) -> None:
+    """SIGINT/SIGTERM make ``node.spin()`` return at its next turn (within 0.5 s), between callbacks.
+
+    A KeyboardInterrupt raised wherever the recorder happens to be (inside a write, a
+    chunk flush or a discovery update) could leave the file or a socket half done; a
+    second signal still interrupts at once, for a recorder that does not stop.
+    """
+    signalled = []
+
+    def handler(signum, frame):
+        if signalled:
+            raise KeyboardInterrupt
+        signalled.append(signum)
+        node.request_shutdown()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, handler)
+
+
 def play_schedule(log_times_ns, first_ns: int, rate: float) -> list[float]:
     """Seconds after the start of playback at which each message is due.
 
@@ -159,6 +177,7 @@ def _cmd_record(args) -> int:
             node.create_timer(args.chunk_interval, bag.flush)  # close chunks even when traffic stops
         if args.duration:
             node.create_timer(args.duration, node.request_shutdown)
+        _stop_spinning_on_signals(node)
         print(f"recording to {args.output}: {'all topics' if args.all else ' '.join(args.topics)}", flush=True)
         node.spin()
     except KeyboardInterrupt:
