@@ -27,19 +27,13 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["register", "play_schedule", "parse_remaps"]
+from sparsemocap.graph.cli import EXIT_NO_DAEMON, _sigterm_as_interrupt
 
-EXIT_NO_DAEMON = 69  # as sparsemocap.graph.cli
+__all__ = ["register", "play_schedule", "parse_remaps"]
 
 
 def _err(msg: str) -> None:
     print(f"sparsemocap bag: error: {msg}", file=sys.stderr, flush=True)
-
-
-def _sigterm_as_interrupt() -> None:
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-    signal.signal(signal.SIGTERM, handler)
 
 
 def _stop_spinning_on_signals(node) -> None:
