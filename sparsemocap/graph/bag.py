@@ -139,7 +139,8 @@ def _read_indexed_chunk(f: BinaryIO, start: int, index_length: int, size: int):
             return breakup_chunk(record, validate_crc=True), "", start + length
         except Exception as exc:  # noqa: BLE001 - bad bytes; the other length may still read
             why = _damage_reason(exc)
-    return None, why, start + max(9, min(index_length, max(size - start, 9)))
+    end = start + index_length if 0 <= start and 0 < index_length <= size - start else size  # for the report only
+    return None, why, end
 
 
 def _runs_past_end(f: BinaryIO, offset: int, size: int) -> bool:
