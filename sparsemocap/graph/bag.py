@@ -143,6 +143,36 @@ def _read_indexed_chunk(f: BinaryIO, start: int, index_length: int, size: int):
     return None, why, end
 
 
+def _has_footer(path, size: int) -> bool:
+    """Whether the file ends in a footer record and the closing magic (it was closed, whatever its summary)."""
+    if size < 8 + 29 + 8:
+        return False
+    with open(path, "rb") as f:
+        f.seek(size - 8 - 29)
+        tail = f.read(37)
+    return tail[0] == Opcode.FOOTER and tail[29:] == b"\x89MCAP0\r\n"
+
+
+def _summary_crc_ok(f: BinaryIO, size: int) -> bool:
+    """Whether the summary section matches the footer's CRC (MCAP: a CRC32 of every byte from the summary's
+    start up to the footer's ``summary_crc`` field); a writer that left it 0 computed none, which passes."""
+    import zlib
+
+    if size < 8 + 29:
+        return False
+    f.seek(size - 8 - 29)
+    footer = f.read(29)  # opcode, length, summary_start, summary_offset_start, summary_crc
+    if footer[0] != Opcode.FOOTER:
+        return False
+    summary_start, _, crc = struct.unpack("<QQI", footer[9:29])
+    if crc == 0 or summary_start == 0:
+        return True
+    if not 0 < summary_start <= size - 8 - 4:
+        return False
+    f.seek(summary_start)
+    return zlib.crc32(f.read(size - 8 - 4 - summary_start)) == crc
+
+
 def _runs_past_end(f: BinaryIO, offset: int, size: int) -> bool:
     """True if the record at ``offset`` does not fit in the file: it ends early (a killed recorder).
 
@@ -441,11 +471,11 @@ class BagSummary:
     def _complete_text(self) -> str:
         if self.damaged_chunks:
             return (f"no (DAMAGED: {self.damaged_chunks} of {self.chunk_count} chunks unreadable, the first: {self.damage}; "
-                    f"`bag play` stops there, `bag recover` copies what comes before)")
+                    f"`bag play` stops there, `bag recover` copies every chunk that reads)")
         if self.complete:
             return "yes"
         where = f"; {self.damage}" if self.damage else ""
-        return f"no (no summary section; read up to the last complete chunk{where} — run `bag recover`)"
+        return f"no (no usable summary section; read up to the last complete chunk{where} — run `bag recover`)"
 
 
 class BagReader:
@@ -472,9 +502,13 @@ class BagReader:
             raise BagError(f"{self.path}: cannot open recording: {exc.strerror}") from None
         self._summary = None
         self._complete = False
+        self._summary_error: BaseException | None = None
         try:
             with open(self.path, "rb") as f:
                 s = make_reader(f).get_summary()
+                if s is not None and not _summary_crc_ok(f, self._size):
+                    # its counts, channels and chunk offsets cannot be trusted: read the data linearly
+                    raise McapError("it fails its CRC")
             self._complete = s is not None
             if s is not None and s.chunk_indexes and s.statistics is not None:
                 self._summary = s  # indexed reading; otherwise a linear scan
@@ -750,6 +784,8 @@ class BagReader:
             start = rec.log_time_ns if start is None else min(start, rec.log_time_ns)
             end = rec.log_time_ns if end is None else max(end, rec.log_time_ns)
         damage = f"stopped at byte {self.scan_stop[0]} of {self._size}: {self.scan_stop[1]}" if self.scan_stop else ""
+        if self._summary_error is not None and _has_footer(self.path, self._size):  # it has one, but it is bad
+            damage = "; ".join(x for x in (f"its summary section is unusable: {self._summary_error}", damage) if x)
         return BagSummary(str(self.path), self._size, count, start, end, topics, self._scan_chunks, "", self._complete,
                           damage, 0 if self.scan_stop is None or self.scan_stop[2] else 1)
 

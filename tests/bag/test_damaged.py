@@ -213,3 +213,22 @@ def test_recover_of_a_killed_recorders_file_goes_on_after_bad_bytes(tmp_path, wh
     got = [(r.topic, r.data, r.log_time_ns) for r in BagReader(tmp_path / "out.mcap")]
     assert got == survivors and report.damaged and len(report.skipped) == 1
     assert report.skipped[0][0] == start and "skipped 1 stretch" in report.left_out()
+
+
+def test_a_summary_failing_its_crc_is_not_trusted_and_the_data_are_read_linearly(tmp_path, capsys):
+    """A bit flipped in the summary's copy of a channel (its topic name): the footer's summary CRC tells; the
+    recording is read from its data section, every message under its real topic, and recover loses nothing."""
+    path = tmp_path / "run.mcap"
+    written = write_bag(path, n=500)
+    data = bytearray(path.read_bytes())
+    at = data.rfind(b"/imu")  # the last copy of the topic name: the summary's Channel record
+    data[at + 2] ^= 0x04  # "/imu" -> "/ium"
+    path.write_bytes(bytes(data))
+    reader = BagReader(path)
+    assert not reader.complete
+    assert [(r.topic, r.data, r.log_time_ns) for r in reader] == written
+    assert bag_verb("info", str(path)) == 0
+    assert "summary section is unusable: it fails its CRC" in capsys.readouterr().out
+    report = recover_report(path, tmp_path / "out.mcap")
+    assert [(r.topic, r.data, r.log_time_ns) for r in BagReader(tmp_path / "out.mcap")] == written
+    assert not report.damaged and report.left_out() == ""
