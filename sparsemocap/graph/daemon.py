@@ -71,6 +71,33 @@ HWM = 100_000
 ROUND_RESTART_S = 1.0
 
 
+def sweep_stale_peer_files(ipc_dir: Path) -> int:
+    """Remove the nodes' IPC socket files in ``ipc_dir`` that nothing listens on any more; how many.
+
+    A graph killed with SIGKILL (daemon and nodes) leaves them behind, and the next daemon
+    on the same address would otherwise keep them forever. A file is removed only if
+    connecting to it is refused, so a node that is still alive (waiting for a replaced
+    daemon) keeps its file.
+    """
+    n = 0
+    for path in ipc_dir.glob(PEER_PREFIX + "*"):
+        probe = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        probe.settimeout(0.2)
+        try:
+            probe.connect(str(path))
+        except ConnectionRefusedError:
+            try:
+                path.unlink()
+                n += 1
+            except FileNotFoundError:
+                pass
+        except OSError:
+            pass  # not a socket we can judge (or busy): leave it
+        finally:
+            probe.close()
+    return n
+
+
 class DaemonError(Exception):
     """The daemon cannot start (bad bind address, missing keys, already running)."""
 
@@ -180,6 +207,9 @@ class GraphDaemon:
             raise DaemonError(f"a graph daemon is already running at {ep.graph}")
         if ep.ipc_dir is not None:
             ep.ipc_dir.mkdir(parents=True, exist_ok=True, mode=0o700)
+            swept = sweep_stale_peer_files(ep.ipc_dir)
+            if swept:
+                log.info("removed %d IPC file(s) of nodes that no longer listen (a graph killed before)", swept)
         self.ctx = zmq.Context()
         self.auth = None
         if self.keys is not None:

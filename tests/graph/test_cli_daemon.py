@@ -37,6 +37,42 @@ def test_daemon_removes_its_ipc_files_on_signal(sig):
     assert not is_running(graph, 0.2)
 
 
+def test_a_new_daemon_removes_the_ipc_files_of_a_killed_graph_but_not_of_live_nodes():
+    """A graph killed with SIGKILL leaves its nodes' socket files; the next daemon on the address removes those
+    nothing listens on, and keeps a live listener's (a node waiting for a replaced daemon) working."""
+    graph = private_graph()
+    folder = endpoints(graph).ipc_dir
+    folder.mkdir(parents=True, mode=0o700)
+    dead = socket.socket(socket.AF_UNIX)
+    dead.bind(str(folder / "p-dead"))  # bound, then closed without unlinking: what a SIGKILL leaves
+    dead.close()
+    ctx = zmq.Context()
+    live = ctx.socket(zmq.PUB)
+    live.bind(f"ipc://{folder / 'p-live'}")
+    (folder / "notes.txt").write_text("not a socket of ours")
+    proc = start_daemon(graph)
+    try:
+        names = sorted(p.name for p in folder.iterdir())
+        assert names == ["notes.txt", "p-live", "registry", "xpub", "xsub"], names
+        sub = ctx.socket(zmq.SUB)  # the live listener still takes connections
+        sub.setsockopt(zmq.SUBSCRIBE, b"")
+        sub.connect(f"ipc://{folder / 'p-live'}")
+        for _ in range(50):
+            live.send(b"x")
+            if sub.poll(100):
+                break
+        assert sub.recv(zmq.NOBLOCK) == b"x"
+        sub.close(0)
+    finally:
+        stop(proc)
+        live.close(0)
+        ctx.term()
+        for p in folder.iterdir() if folder.exists() else ():
+            p.unlink()
+        if folder.exists():
+            folder.rmdir()
+
+
 def test_second_daemon_on_same_graph_is_refused(graph):
     p = cli(graph, "daemon", "--graph", graph, full=True)
     assert p.returncode == 78 and "already running" in p.stderr
