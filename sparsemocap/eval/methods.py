@@ -152,7 +152,7 @@ def _turn(poses, angle):
 
 
 def oracle_pose(train_canonical: list[np.ndarray], truth: np.ndarray, pose_rest=None, body_rest=None,
-                block: int = 2048) -> np.ndarray:
+                block: int = 2048, groups=None) -> np.ndarray:
     """Per frame of ``truth`` (F, K, 3), the nearest training pose, facing the truth's way (root at 0).
 
     The sensors carry no heading, so the search ignores it: training and test
@@ -161,6 +161,11 @@ def oracle_pose(train_canonical: list[np.ndarray], truth: np.ndarray, pose_rest=
     frame's heading. Training poses are placed on the truth's body once
     (first-frame lengths, rest-pose hub shapes ``pose_rest``/``body_rest``, see
     :func:`~sparsemocap.motion.retarget.pose_on_skeleton`) for the search.
+
+    ``groups``: lists of joint indices (K) searched separately, each group's
+    root-relative positions taken from its own nearest training frame (the floor
+    of a retrieval that picks each limb group on its own; ``bench/limb_oracle.py``);
+    None: the whole pose from one frame, the ``oracle`` row.
     """
     from .metrics import heading_from_hips
 
@@ -171,11 +176,16 @@ def oracle_pose(train_canonical: list[np.ndarray], truth: np.ndarray, pose_rest=
     local = _local(truth)
     yaw_t = heading_from_hips(local)
     T = _turn(local, -yaw_t).reshape(len(truth), -1)
-    X = placed.reshape(len(placed), -1)
-    sq = (X**2).sum(1)
-    best = np.empty(len(T), dtype=int)
-    for a in range(0, len(T), block):
-        d2 = sq[None] - 2.0 * T[a : a + block] @ X.T
-        best[a : a + block] = np.argmin(d2, axis=1)
-    chosen = train[best]
-    return _turn(chosen, yaw_t - heading_from_hips(chosen))
+    K = truth.shape[1]
+    out = np.empty((len(truth), K, 3))
+    for joints in ([np.arange(K)] if groups is None else [np.asarray(g) for g in groups]):
+        cols = (joints[:, None] * 3 + np.arange(3)).ravel()
+        X = placed.reshape(len(placed), -1)[:, cols]
+        sq = (X**2).sum(1)
+        best = np.empty(len(T), dtype=int)
+        for a in range(0, len(T), block):
+            d2 = sq[None] - 2.0 * T[a : a + block][:, cols] @ X.T
+            best[a : a + block] = np.argmin(d2, axis=1)
+        chosen = train[best]
+        out[:, joints] = _turn(chosen, yaw_t - heading_from_hips(chosen))[:, joints]
+    return out

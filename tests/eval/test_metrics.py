@@ -99,6 +99,25 @@ def test_oracle_finds_the_training_pose_whatever_its_heading():
     np.testing.assert_allclose(got, truth - truth[:, :1], atol=1e-9)
 
 
+def test_a_per_group_oracle_takes_each_group_from_its_own_nearest_frame():
+    """Truth = the upper joints of training frame 3 and the lower joints of frame 17 (same heading): the
+    per-group search rebuilds it exactly; the whole-pose search must take one frame and cannot."""
+    from sparsemocap.eval.methods import oracle_pose
+
+    rng = np.random.default_rng(6)
+    train = _pose(rng, F=30)
+    train = train - train[:, :1]
+    K = train.shape[1]
+    lower = np.array([0, metrics.LEFT_HIP, metrics.RIGHT_HIP])  # the hips carry the heading: the same in both
+    upper = np.setdiff1d(np.arange(K), lower)
+    train[17, lower] = train[3, lower]
+    truth = train[3].copy()
+    truth[upper[: len(upper) // 2]] = train[17, upper[: len(upper) // 2]]
+    groups = [np.concatenate([lower, upper[len(upper) // 2:]]), upper[: len(upper) // 2]]
+    np.testing.assert_allclose(oracle_pose([train], truth[None], groups=groups)[0], truth, atol=1e-9)
+    assert metrics.rms_cm(oracle_pose([train], truth[None]), truth[None], root=0) > 0.1
+
+
 def test_heading_alignment_removes_one_constant_turn_only():
     rng = np.random.default_rng(5)
     true = _pose(rng, F=20)
