@@ -74,16 +74,13 @@ def main(argv) -> int:
         return 2
     chosen = json.loads(Path(argv[0]).read_text())
     cfg = load_eval_config()
-    cache = P._TakeCache(cfg)
     lines = ["# Fixed-lag decision on the validation folds (training data only)", "",
              f"`python bench/lag_validate.py {argv[0]}`: heading-free RMS (cm) of the best path's clip, last hop "
              "frames, at lag 0 (played now), 1 and 2 observations; per fold.", "",
              "| model | fold | " + " | ".join(f"lag {k}" for k in LAGS) + " |", "|---|---|" + "---:|" * len(LAGS)]
-    for m in cfg["motions"]:
-        train, val, _, reperformed = P._single_motion_takes(cfg, cache, m)
+    for m, train, folds in P.single_motion_validation_folds(cfg):
         label = chosen[m["name"]]["chosen"]["ours"]
         params = next(c[2] for c in P._candidates(cfg, m["params"])["ours"] if c[0] == label)
-        folds, _ = P._folds(train, val, cfg["selection"]["folds"], True, reperformed, mode=cfg["selection"]["single_trial"])
         idx = canonical_indices(P._ref_skeleton(train))
         for tr, va in folds:
             model = P._fit("ours", params, tr)

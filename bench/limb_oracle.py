@@ -40,18 +40,15 @@ def main(argv) -> int:
         return 2
     chosen = json.loads(Path(argv[0]).read_text())
     cfg = load_eval_config()
-    cache = P._TakeCache(cfg)
     sh = cfg["heading_alignment"]
     lines = ["# Per-limb retrieval floor on the validation folds (training data only)", "",
              f"`python bench/limb_oracle.py {argv[0]}`: RMS / heading-free RMS (cm) of the whole-body oracle and "
              "of the oracle that picks the upper and lower body separately; ours as chosen (RMS, the fold score "
              "of `selection.json`).", "",
              "| model | fold | ours | oracle | per-limb oracle | per-limb vs oracle |", "|---|---|---:|---:|---:|---:|"]
-    for m in cfg["motions"]:
-        train, val, _, reperformed = P._single_motion_takes(cfg, cache, m)
+    for m, train, folds in P.single_motion_validation_folds(cfg):
         sel = chosen[m["name"]]
         ours = sel["fold_scores"]["ours"][sel["chosen"]["ours"]]
-        folds, _ = P._folds(train, val, cfg["selection"]["folds"], True, reperformed, mode=cfg["selection"]["single_trial"])
         skeleton = P._ref_skeleton(train)
         pred_rest = canonical_rest(skeleton)
         idx = P._canon_idx(skeleton)

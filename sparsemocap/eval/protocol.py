@@ -839,8 +839,9 @@ def _test_take(cfg: dict, cache: _TakeCache, m: dict, skeleton) -> EvalTake:
     return cache.get(m["test"], category=m["category"], seed=_seed(seeds["test"], 0), skeleton=skeleton)
 
 
-def _single_motion_takes(cfg: dict, cache: _TakeCache, m: dict):
-    """Training, validation and test takes of one single-motion model, and its re-performances (a callable)."""
+def _training_takes(cfg: dict, cache: _TakeCache, m: dict):
+    """Training and validation takes of one single-motion model, its re-performances (a callable) and its
+    skeleton; nothing of the test trial is read."""
     seeds, rp = cfg["seeds"], cfg["reperformance"]
     ref = load_trial(m["train"][0], cfg["data_root"]).skeleton
     train = [cache.get(t, category=m["category"], seed=_seed(seeds["train"], i), skeleton=ref) for i, t in enumerate(m["train"])]
@@ -851,14 +852,32 @@ def _single_motion_takes(cfg: dict, cache: _TakeCache, m: dict):
         return [cache.get(t, category=m["category"], seed=_seed(seeds["validation"], 50 + i), skeleton=ref, warp=warp,
                           jitter=rp["mounting_jitter_deg"]) for i, t in enumerate(m["train"])]
 
+    return train, val, reperformed, ref
+
+
+def _single_motion_takes(cfg: dict, cache: _TakeCache, m: dict):
+    """Training, validation and test takes of one single-motion model, and its re-performances (a callable)."""
+    train, val, reperformed, ref = _training_takes(cfg, cache, m)
     return train, val, _test_take(cfg, cache, m, ref), reperformed
+
+
+def single_motion_validation_folds(cfg: dict, cache: _TakeCache | None = None):
+    """Each single-motion model's ``(motion entry, training takes, folds)``, the folds as
+    :func:`validate_motion` builds them; training data only (for validation-only studies in ``bench/``)."""
+    cache = cache or _TakeCache(cfg)
+    for m in cfg["motions"]:
+        train, val, reperformed, _ = _training_takes(cfg, cache, m)
+        ours = {**cfg["methods"]["ours"]["params"], **m["params"]}
+        folds, _ = _folds(train, val, cfg["selection"]["folds"], True, reperformed, length=ours.get("length", 10),
+                          hop=ours.get("hop"), mode=cfg["selection"]["single_trial"])
+        yield m, train, folds
 
 
 def _validate_single(cfg: dict, m: dict, progress, cache: _TakeCache | None = None) -> Validation:
     """Validation of one single-motion model (a task of :func:`evaluate`; its own take cache in a worker)."""
     cache = cache or _TakeCache(cfg)
     progress(f"{m['name']}: preparing {', '.join(m['train'])} (train) and {m['test']} (test)")
-    train, val, _, reperformed = _single_motion_takes(cfg, cache, m)
+    train, val, reperformed, _ = _training_takes(cfg, cache, m)  # validation reads nothing of the test trial
     return validate_motion(m["name"], train, val, cfg, m["params"], progress, reperformed=reperformed)
 
 
