@@ -37,11 +37,12 @@ class HmmDecoder(Node):
         model = load_node_model(self)
         lag = self.declare_parameter("decision_lag", -1, "observations each decision waits for (-1: the model's)")
         if lag != -1:
-            if not 0 <= lag < model.window:
-                raise ParameterError(f"node '{self.get_fully_qualified_name()}': parameter 'decision_lag' must be -1 "
-                                     f"(the model's) or 0..{model.window - 1} (below the model's Viterbi window "
-                                     f"{model.window}). Got {lag!r} instead.")
             model.set_params(decision_lag=lag)
+            try:
+                model.decision()  # the model's own check: a whole number of observations, below its Viterbi window
+            except ValueError as exc:
+                raise ParameterError(f"node '{self.get_fully_qualified_name()}': parameter 'decision_lag': {exc} "
+                                     f"(or -1: the model's own)") from None
         self.decoder = PathDecoder(model)
         self.pub = self.create_publisher(DecodedPaths, "paths", 100)
         self.create_subscription(Observation, "observation", self.on_observation, 100)

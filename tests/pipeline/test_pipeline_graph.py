@@ -118,7 +118,7 @@ def test_a_decision_lag_the_model_cannot_reach_stops_the_decoder(models):
     g = private_graph()
     run = Launch(g, "launch/sim.yaml", f"models:={models}", "viz:=false", "truth:=false", "decision_lag:=3")
     try:
-        run.expect(r"parameter 'decision_lag' must be -1 \(the model's\) or 0\.\.2", timeout=60)
+        run.expect(r"parameter 'decision_lag': decision_lag=3 must be smaller than window=3", timeout=60)
     finally:
         run.stop()
 
