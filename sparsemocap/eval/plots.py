@@ -133,7 +133,7 @@ def error_curve(rows, path, title, fps: float = 60.0):
     plt = _plt()
     fig, ax = plt.subplots(figsize=(8, 3.8))
     for r in rows:
-        if r.method.startswith("ours:") or "rms_cm" not in r.per_frame:
+        if ":" in r.method or "rms_cm" not in r.per_frame:
             continue
         e = r.per_frame["rms_cm"]
         ax.plot(np.arange(len(e)) / fps, e, label=f"{r.method} ({r.rms_cm:.2f})", color=_COLORS.get(r.method), lw=1)

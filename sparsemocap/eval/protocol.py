@@ -49,10 +49,20 @@ from .takes import EvalTake, load_trial, make_take, slice_take, trial_path
 __all__ = ["score", "MotionResult", "Row", "evaluate", "evaluate_motion", "validate_motion", "fit_and_test", "choose",
            "pooled_choice", "gated_choice", "Validation", "Progress", "COLUMNS", "SINGLE_TRIAL_FOLDS", "SCHEMES",
            "POOL_REFERENCES", "candidates", "category_scored", "CATEGORY_MIN_BLOCK_S", "locate_trials",
-           "check_frames"]
+           "check_frames", "THESIS_FORM", "thesis_form"]
 
 COLUMNS = ["motion", "method", "rms_cm", "rms_heading_free_cm", "mpjpe_cm", "jitter_ratio", "time_s", "frames"]
 _SHARED = ("length", "hop", "transition_frames")
+# a baseline's row as thesis §4 defines the method (``knn:thesis``): chosen among those candidates alone
+THESIS_FORM = ":thesis"
+
+
+def thesis_form(params: dict) -> bool:
+    """Whether a baseline candidate is the method as thesis §4 defines it, none of ours's add-ons offered to
+    it: no heading leak (the clips' yaw integrated), clips played at the exemplar's speed, and the 4-frame
+    junction of the estimators' default."""
+    return (params.get("heading_tau") is None and params.get("playback", "clip") == "clip"
+            and params.get("transition_frames", 4) == 4)
 
 
 class Progress:
@@ -646,7 +656,10 @@ def choose(validations: list[Validation], scheme: str = "per-model", reference: 
     ``pooled``: every model takes the one candidate of :func:`pooled_choice`
     over all the models given (those must share their candidate labels; a
     label missing from some model is not eligible). Pass single-motion models
-    only; the mixed model is chosen per model.
+    only; the mixed model is chosen per model. Each scored baseline is also
+    chosen the same way among its candidates in the thesis's form alone
+    (:func:`thesis_form`), under the key ``<baseline>:thesis`` (a report row;
+    absent where no candidate has that form).
 
     Returns
     -------
@@ -660,9 +673,14 @@ def choose(validations: list[Validation], scheme: str = "per-model", reference: 
     chosen = [{m: c[0][0] for m, c in v.candidates.items()} for v in validations]
     basis = [{} for _ in validations]
     methods = sorted({m for v in validations for m in v.errors}, key=lambda m: (m != "ours", m))
-    for m in methods:
+    # each baseline twice: among all its candidates, and among those in the thesis's form alone (report rows)
+    keys = [(m, m, None) for m in methods] + [(m + THESIS_FORM, m, thesis_form) for m in methods if m in BASELINES]
+    for key, m, keep in keys:
+        eligible = [[keep is None or keep(c[2]) for c in v.candidates[m]] for v in validations]
+        if not all(any(e) for e, v in zip(eligible, validations) if m in v.errors):
+            continue
         if scheme == "pooled" and len(validations) > 1:
-            labels = [c[0] for c in validations[0].candidates[m]]
+            labels = [c[0] for c, ok in zip(validations[0].candidates[m], eligible[0]) if ok]
             common = [lab for lab in labels if all(lab in [c[0] for c in v.candidates[m]] for v in validations)]
             E = np.full((len(validations), len(common)), np.nan)
             ref = np.empty(len(validations))
@@ -674,20 +692,20 @@ def choose(validations: list[Validation], scheme: str = "per-model", reference: 
                 ref[i] = v.reference(m, reference)
             best, pooled = pooled_choice(E, ref)
             for i in range(len(validations)):
-                chosen[i][m] = common[max(best, 0)]
-                basis[i][m] = {lab: float(p) for lab, p in zip(common, pooled)}
+                chosen[i][key] = common[max(best, 0)]
+                basis[i][key] = {lab: float(p) for lab, p in zip(common, pooled)}
             continue
         for i, v in enumerate(validations):
             if m not in v.errors:
                 continue
-            sc = v.scores(m)
+            sc = np.where(eligible[i], v.scores(m), np.nan)
             acc = v.category_scores() if m == "ours" else None
             if acc is not None:
                 best, _ = gated_choice(sc, acc, min_category_accuracy, category_tolerance)
             else:
-                best = int(np.nanargmin(sc)) if np.isfinite(sc).any() else 0
-            chosen[i][m] = v.candidates[m][max(best, 0)][0]
-            basis[i][m] = {c[0]: float(x) for c, x in zip(v.candidates[m], sc)}
+                best = int(np.nanargmin(sc)) if np.isfinite(sc).any() else eligible[i].index(True)
+            chosen[i][key] = v.candidates[m][max(best, 0)][0]
+            basis[i][key] = {c[0]: float(x) for c, x, ok in zip(v.candidates[m], sc, eligible[i]) if ok}
     return chosen, basis
 
 
@@ -782,11 +800,16 @@ def fit_and_test(name: str, train: list[EvalTake], tests: dict, cfg: dict, valid
                                (note + " " if note else "") + f"= ours:{best}{extra}" + (" FAILED" if r.failed else ""),
                                r.per_frame, failed=r.failed))
         result.model = fitted.get(("ours", best))
+        thesis_rows = []
         for mname in BASELINES:
-            lab = chosen[mname]
-            params = next(p for c, _, p in cands[mname] if c == lab)
-            s, sec, _ = run(label, mname, lab, params, test)
-            result.rows.append(_row(label, mname, s, sec, F, note))
+            for key in (mname, mname + THESIS_FORM):
+                if key not in chosen:
+                    continue
+                lab = chosen[key]
+                params = next(p for c, _, p in cands[mname] if c == lab)
+                s, sec, _ = run(label, mname, lab, params, test)
+                row = _row(label, key, s, sec, F, note if key == mname else (note + " " if note else "") + f"= {mname}[{lab}]")
+                (result.rows if key == mname else thesis_rows).append(row)
         t0 = time.perf_counter()
         truth_rest = canonical_rest(test.truth.skeleton)
         mp = mean_pose(train_canon, F)
@@ -796,6 +819,7 @@ def fit_and_test(name: str, train: list[EvalTake], tests: dict, cfg: dict, valid
         op = oracle_pose(train_canon, test.canonical, pred_rest, truth_rest)
         result.rows.append(_row(label, "oracle", score(op, test.canonical, pred_rest, truth_rest, sh),
                                 time.perf_counter() - t0, F, note))
+        result.rows.extend(thesis_rows)
         result.rows.extend(ours_rows.values())
     return result
 

@@ -9,12 +9,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .protocol import COLUMNS
+from .protocol import COLUMNS, THESIS_FORM
 
-__all__ = ["write_csv", "write_markdown", "margins", "margin_interval", "write_selection", "seed_spread",
+__all__ = ["write_csv", "write_markdown", "margins", "BASELINE_NAMES", "THESIS_BASELINE_NAMES", "margin_interval", "write_selection", "seed_spread",
            "category_rows", "category_table", "write_categories"]
 
 BASELINE_NAMES = ("knn", "pca", "lda", "polynomial")
+# the same methods as thesis §4 defines them, none of ours's add-ons (protocol.thesis_form)
+THESIS_BASELINE_NAMES = tuple(f"{b}{THESIS_FORM}" for b in BASELINE_NAMES)
 # Block bootstrap of a margin: 1 s blocks at 60 fps (consecutive frames' errors are far from independent),
 # 2000 resamples, a fixed seed so a table is reproduced exactly
 MARGIN_BLOCK_FRAMES = 60
@@ -80,8 +82,11 @@ def margin_interval(ours: np.ndarray, base: np.ndarray, block: int = MARGIN_BLOC
     return float(lo), float(hi)
 
 
-def margins(rows) -> dict:
+def margins(rows, baselines=BASELINE_NAMES) -> dict:
     """Per motion: ours, the best baseline and the oracle in both RMS columns, and the relative margins.
+
+    ``baselines`` are the methods compared with (default the four as chosen; ``THESIS_BASELINE_NAMES``:
+    each in the thesis's form).
 
     ``margin_vs_best_baseline`` is (best baseline − ours) / best baseline (positive:
     ours is better); ``margin_interval`` its 95 % block-bootstrap interval over the
@@ -98,7 +103,7 @@ def margins(rows) -> dict:
         d = {}
         for col in ("rms_cm", "rms_heading_free_cm"):
             ours = getattr(m["ours"], col)
-            base = {b: getattr(m[b], col) for b in BASELINE_NAMES if b in m}
+            base = {b: getattr(m[b], col) for b in baselines if b in m}
             best = min(base, key=base.get) if base else None
             e = {"ours": ours}
             if best:
@@ -168,7 +173,24 @@ def write_markdown(results, path, command: str = "", config_source: str = "") ->
     lines += ["", "Margin: (best baseline − ours) / best baseline, positive when ours is better; its 95 % interval "
               f"is a block bootstrap over the test frames ({MARGIN_BLOCK_FRAMES}-frame blocks, at least 8 per take, "
               f"{MARGIN_RESAMPLES} resamples; another stretch of the same take, not another seed or trial). "
-              "Gap to oracle: (ours − oracle) / oracle.", "", "## Parameter choice (training data only)", ""]
+              "Gap to oracle: (ours − oracle) / oracle.", ""]
+    thesis = {mo: d for mo, d in margins(all_rows, THESIS_BASELINE_NAMES).items() if "best_baseline" in d["rms_cm"]}
+    if thesis:
+        lines += ["## Ours against the baselines in the thesis's form", "",
+                  "Each baseline chosen the same way among its candidates as thesis §4 defines it alone (rows "
+                  f"`<baseline>{THESIS_FORM}`: no heading leak, clips at the exemplar's speed, the 4-frame junction); "
+                  "the table above offers them ours's add-ons too.", "",
+                  "| motion | ours RMS | best thesis-form baseline | its RMS | margin | ours HF-RMS | its HF-RMS | margin HF | beats all (RMS, HF) |",
+                  "|" + "---|" * 9]
+        for motion, d in thesis.items():
+            a, b = d["rms_cm"], d["rms_heading_free_cm"]
+            lines.append("| " + " | ".join([
+                motion, _fmt(a["ours"]), a["best_baseline"], _fmt(a["best_baseline_value"]),
+                f"{100 * a['margin_vs_best_baseline']:+.1f} %", _fmt(b["ours"]),
+                f"{b['best_baseline']} {_fmt(b['best_baseline_value'])}", f"{100 * b['margin_vs_best_baseline']:+.1f} %",
+                f"{'yes' if a['beats_all_baselines'] else 'no'}, {'yes' if b['beats_all_baselines'] else 'no'}"]) + " |")
+        lines.append("")
+    lines += ["## Parameter choice (training data only)", ""]
     for res in results:
         sel = res.selection
         chosen = ", ".join(f"{k}: {v}" for k, v in sel["chosen"].items())

@@ -1,6 +1,7 @@
 """End to end: `sparsemocap eval` on a tiny config writes every row; train → reconstruct writes aligned BVH."""
 
 import csv
+import json
 import math
 import textwrap
 
@@ -19,13 +20,13 @@ methods:
   ours:
     params: {{n_clusters: 4}}
     variants: {{thesis: {{}}, soft: {{emission: soft, start: uniform}}}}
-  knn: {{k: [1, 3]}}
+  knn: [{{k: [1, 3]}}, {{k: 1, heading_tau: 1.0}}]
   polynomial: {{degree: 1}}
 motions:
   - {{name: walking, train: ["02_01"], test: "02_02"}}
 """
 
-EXPECTED = {"ours", "ours:thesis", "ours:soft", "knn", "pca", "lda", "polynomial", "mean-pose", "oracle"}
+EXPECTED = {"ours", "ours:thesis", "ours:soft", "knn", "knn:thesis", "pca", "lda", "polynomial", "mean-pose", "oracle"}
 
 
 @pytest.fixture
@@ -57,8 +58,16 @@ def test_eval_writes_table_with_every_method_row(tiny_config, tmp_path):
     # ours duplicates the variant chosen on training data
     chosen = [m for m in ("ours:thesis", "ours:soft") if by[m]["rms_cm"] == by["ours"]["rms_cm"]]
     assert chosen
+    # knn is also chosen among its thesis-form candidates alone (k = 1 or 3, no heading leak); where its own
+    # choice is one of those, the two rows are the same decode
+    thesis = by["knn:thesis"]
     md = (out / "table.md").read_text()
     assert "| walking | **ours** |" in md and "Parameter choice" in md
+    assert "| walking | knn:thesis |" in md and "= knn[k=" in md and "in the thesis's form" in md
+    sel = json.loads((out / "selection.json").read_text())["walking"]["chosen"]
+    assert sel["knn:thesis"] in ("k=1", "k=3")
+    if sel["knn"] in ("k=1", "k=3"):
+        assert sel["knn"] == sel["knn:thesis"] and by["knn"]["rms_cm"] == thesis["rms_cm"]
     for png in ("rms_bars.png", "distance_grid_walking.png", "pca_variance_walking.png", "action_graph_walking.png",
                 "error_curve_walking.png"):
         assert (out / png).stat().st_size > 1000, png

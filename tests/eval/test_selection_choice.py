@@ -88,6 +88,34 @@ def test_choose_per_model_and_pooled():
     assert chosen[0]["ours"] == "b" and basis[0]["ours"]["a"] == pytest.approx((1.0 + 10 / 9) / 2)
 
 
+def test_each_baseline_is_also_chosen_among_its_thesis_form_candidates():
+    # knn candidates: k=1 (thesis form), k=3 (thesis form), k=1 with a heading leak, k=1 with aligned playback.
+    # walking errors 3.0, 2.8, 2.0, 1.9 (mean-pose 8); sword 9.0, 9.4, 8.0, 8.5 (mean-pose 10).
+    # per model: knn takes the add-on it validates best (walking aligned 1.9, sword leak 8.0), knn:thesis the
+    # better of the two plain ones (walking k=3 2.8, sword k=1 9.0).
+    # pooled over thesis form: k=1 (0.375 + 0.9)/2 = 0.6375, k=3 (0.35 + 0.94)/2 = 0.645 -> k=1
+    knn = [("k=1", "knn", {"k": 1}), ("k=3", "knn", {"k": 3}), ("k=1,tau=1", "knn", {"k": 1, "heading_tau": 1.0}),
+           ("k=1,aligned", "knn", {"k": 1, "playback": "aligned", "transition_frames": 8})]
+
+    def val(name, err, mp):
+        return Validation(name, "stub", 1, "rms_cm", {"ours": [("a", "ours", {})], "knn": knn},
+                          {"knn": np.array(err, float)[:, None]}, np.array([mp], float))
+
+    walk, sword = val("walking", [3.0, 2.8, 2.0, 1.9], 8.0), val("sword", [9.0, 9.4, 8.0, 8.5], 10.0)
+    chosen, basis = choose([walk, sword], "per-model")
+    assert [c["knn"] for c in chosen] == ["k=1,aligned", "k=1,tau=1"]
+    assert [c["knn:thesis"] for c in chosen] == ["k=3", "k=1"]
+    assert set(basis[0]["knn:thesis"]) == {"k=1", "k=3"}
+    chosen, basis = choose([walk, sword], "pooled", "mean-pose")
+    assert [c["knn:thesis"] for c in chosen] == ["k=1", "k=1"]
+    assert basis[0]["knn:thesis"] == pytest.approx({"k=1": 0.6375, "k=3": 0.645})
+    # ours has no thesis-form twin; a baseline without a thesis-form candidate gets no such row
+    assert "ours:thesis" not in chosen[0]
+    plain = [c for c in knn if "tau" in c[0] or "aligned" in c[0]]
+    v = Validation("walking", "stub", 1, "rms_cm", {"knn": plain}, {"knn": np.array([[2.0], [1.9]])}, np.array([8.0]))
+    assert "knn:thesis" not in choose([v], "per-model")[0][0]
+
+
 def test_a_fold_some_candidate_failed_on_is_left_out_for_all_and_for_the_reference():
     # fold 2 failed for candidate a: both candidates and the mean-pose reference use fold 1 only
     v = _validation("walking", {"ours": np.array([[2.0, np.nan], [3.0, 1.0]])}, [4.0, 100.0])
