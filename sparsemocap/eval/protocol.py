@@ -32,6 +32,7 @@ current clip has the right motion category.
 from __future__ import annotations
 
 import copy
+import inspect
 import sys
 import time
 from dataclasses import dataclass, field
@@ -362,11 +363,19 @@ class _FitCache:
         if key not in self._store:  # fitted with the first candidate's own values (a fit may check them together)
             self._store[key] = _fit(name, params, takes)
         est = copy.copy(self._store[key])  # learned arrays shared, never written by decoding
-        decode = {k: params[k] for k in DECODE_ONLY if k in params}
-        if decode:
-            est.set_params(**decode)
-            est._validate_params()  # what fit would have checked: "The 'heading_tau' parameter of ... must be ..."
+        # every decode-only parameter the estimator has: the candidate's value, or the estimator's default where
+        # the candidate leaves it out (not the value of whichever candidate happened to be fitted first)
+        defaults = _init_defaults(type(est))
+        decode = {k: params.get(k, defaults[k]) for k in DECODE_ONLY if k in defaults}
+        est.set_params(**decode)
+        est._validate_params()  # what fit would have checked: "The 'heading_tau' parameter of ... must be ..."
         return est
+
+
+def _init_defaults(cls) -> dict:
+    """``__init__``'s default of every parameter of an estimator class."""
+    return {n: p.default for n, p in inspect.signature(cls.__init__).parameters.items()
+            if p.default is not inspect.Parameter.empty}
 
 
 # The mixed model's validation category accuracy counts only validation takes that are a performance.

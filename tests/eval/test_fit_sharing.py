@@ -71,3 +71,22 @@ def test_a_bad_decode_time_value_is_still_refused(takes):
 
 def test_fit_then_set_the_decision_lag_equals_fitting_with_it(takes):
     _shares_one_fit(takes, "ours", OURS, "decision_lag", 1, 0)
+
+
+@pytest.mark.parametrize("name,params,first", [
+    ("knn", {"k": 1}, {"playback": "aligned", "transition_frames": 8, "heading_tau": 0.1, "heading_source": "gyro"}),
+    ("ours", OURS, {"playback": "aligned", "transition_frames": 8, "decision_lag": 1}),
+])
+def test_a_candidate_leaving_a_decode_only_parameter_out_gets_its_default(takes, name, params, first):
+    # the cache's fit was made by a candidate with other values; a candidate without those keys must decode as
+    # a fit made without them (the estimator's defaults), not inherit the first candidate's values
+    train, test = takes
+    cache = protocol._FitCache()
+    cache.get(name, {**params, **first}, train, 0)
+    plain = cache.get(name, params, train, 0)
+    assert len(cache._store) == 1
+    direct = protocol._fit(name, params, train)
+    for k in first:
+        assert getattr(plain, k) == getattr(direct, k)
+    for a, b in zip(plain.reconstruct(test.sensors), direct.reconstruct(test.sensors)):
+        np.testing.assert_array_equal(a, b)
