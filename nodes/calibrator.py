@@ -42,6 +42,17 @@ def _vec(v) -> object:
     return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
 
 
+def device_warnings(own: list[str], sent: str) -> list[str]:
+    """The warnings worth logging for one ``device_calibration`` message: the calibrator's own judgement of
+    the bytes, plus what the driver's ``warning`` (its warnings joined by "; ") says beyond that — the driver
+    judged the same bytes, so its copy of a warning is dropped, not logged twice."""
+    rest = sent or ""
+    for w in own:
+        rest = rest.replace(w, "")
+    rest = "; ".join(p for p in rest.split("; ") if p.strip())  # the separators the removals left behind
+    return [*own, rest] if rest else list(own)
+
+
 class CalibratorNode(Node):
     def __init__(self, options=None):
         super().__init__("calibrator", options=options)
@@ -67,6 +78,7 @@ class CalibratorNode(Node):
         self.chord = ChordHold(chord_bits, hold_s)
         self.device_id: str | None = None
         self._refusals = 0
+        self._device_verdict: tuple | None = None  # (device_id, warnings) of the last device calibration
         if on_start:
             self.cal.recalibrate()
         self.imu_pub = self.create_publisher(Imu, "imu", qos_profile_sensor_data)
@@ -80,8 +92,12 @@ class CalibratorNode(Node):
     def on_device_calibration(self, msg) -> None:
         warnings = self.cal.set_device_calibration(bytes(msg.accel_eeprom), bytes(msg.motionplus_block)
                                                    if msg.motionplus_present else None, msg.accel_source)
-        for w in warnings + ([msg.warning] if msg.warning else []):
-            self.get_logger().warning("%s: %s", self.site, w)
+        warnings = device_warnings(warnings, msg.warning)
+        # the same remote's same verdict again (the latched message re-delivered, a reconnection) only informs
+        again = (msg.device_id, warnings) == self._device_verdict
+        self._device_verdict = (msg.device_id, warnings)
+        for w in warnings:
+            (self.get_logger().info if again else self.get_logger().warning)("%s: %s", self.site, w)
         if self.device_id is not None and msg.device_id != self.device_id:
             self.get_logger().info("%s: a different remote (%s); calibrating afresh", self.site, msg.device_id)
             self.cal.bias_ = None

@@ -655,7 +655,7 @@ class WiimoteDriver:
                 cal.motionplus, cal.motionplus_bytes = mp, bytes(data)
                 cal.motionplus_source = "device" if mp.crc_ok else "device (crc mismatch)"
                 if why:
-                    cal.warnings.append(f"MotionPlus calibration: block {why}")
+                    cal.warnings.append(f"MotionPlus calibration: {why}")
         if problem:
             cal.motionplus = DEFAULT_MOTIONPLUS_CALIBRATION
             cal.motionplus_bytes = DEFAULT_MOTIONPLUS_CALIBRATION.to_bytes()

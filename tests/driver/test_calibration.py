@@ -210,3 +210,31 @@ def test_unplugged_motionplus_keeps_the_bias_for_the_same_block_plugged_back():
     cal.set_device_calibration(acc, None)
     cal.set_device_calibration(acc, DEFAULT_MOTIONPLUS_CALIBRATION.to_bytes())  # another MotionPlus
     assert cal.bias_ is None and cal.rest.collecting
+
+
+def test_a_crc_warning_the_driver_already_sent_is_logged_once():
+    from nodes.calibrator import device_warnings
+
+    # a remote whose MotionPlus block fails its CRC (plausible values): the driver warns in its message, and
+    # the calibrator judges the same bytes again; the node logs the verdict once, plus anything only the driver saw
+    dev = VirtualWiimote(still(1.0), seed=3, paced=False, loop=False)
+    dev._mp_cal = DEFAULT_MOTIONPLUS_CALIBRATION.to_bytes(corrupt=True)
+    d = make_driver(dev)
+    assert d.connect()
+    sent = "; ".join(d.calibration.warnings)
+    own = ImuCalibrator().set_device_calibration(d.calibration.accel_bytes, d.calibration.motionplus_bytes)
+    assert "crc mismatch" in sent and len(own) == 1 and "crc mismatch" in own[0]
+    assert device_warnings(own, sent) == own
+    assert device_warnings(own, "") == own and device_warnings([], "") == []
+    assert device_warnings(own, "battery low") == [*own, "battery low"]
+    # a bad accelerometer EEPROM too: the driver read the good copy (so the calibrator does not warn about it)
+    # and says so; that is kept, the CRC warning still appears once
+    dev = VirtualWiimote(still(1.0), seed=3, paced=False, loop=False,
+                         faults={"bad_accel_cal": True, "bad_motionplus_cal": True})
+    d = make_driver(dev)
+    assert d.connect()
+    sent = "; ".join(d.calibration.warnings)
+    own = ImuCalibrator().set_device_calibration(d.calibration.accel_bytes, d.calibration.motionplus_bytes)
+    logged = device_warnings(own, sent)
+    assert "checksum" in sent and len(own) == 1 and "crc mismatch" in own[0]
+    assert sum(w.count("crc mismatch") for w in logged) == 1 and any("checksum" in w for w in logged)
