@@ -10,12 +10,12 @@ and hierarchy as :class:`sparsemocap.model.Take` requires.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from sparsemocap.motion import Motion, Skeleton, canonical_indices, load_motion, quat
-from sparsemocap.motion.data import find_trial
+from sparsemocap.motion import Motion, Skeleton, canonical_indices, quat
+# The one trial loader (a BVH conversion's frame-0 reference pose dropped), re-exported under the names used here.
+from sparsemocap.motion.data import load_trial, trial_path
 from sparsemocap.motion.retarget import retarget, same_skeleton
 
 __all__ = ["EvalTake", "load_trial", "trial_path", "time_warp", "jitter_sites", "sensor_take", "model_take", "make_take",
@@ -54,20 +54,6 @@ class EvalTake:
     @property
     def n_frames(self) -> int:
         return self.take.n_frames
-
-
-def trial_path(trial: str, data_root=None) -> Path:
-    """The file of a trial given by id (found under the data root) or by path."""
-    p = Path(trial)
-    return p if p.exists() else find_trial(trial, data_root)
-
-
-def load_trial(trial: str, data_root=None) -> Motion:
-    """A trial by id or path; BVH files lose their frame-0 reference pose (``cut(1)``)."""
-    m = load_motion(trial_path(trial, data_root))
-    if m.skeleton.kind == "bvh" and m.n_frames > 1:
-        m = m.cut(1)
-    return m
 
 
 def smooth_tempo(duration: float, low: float, high: float, periods=(1.5, 4.0), seed: int = 0, fps: float = 120.0):
@@ -149,6 +135,9 @@ def make_take(trial: str | Motion, *, category: str, seed: int, skeleton: Skelet
     Parameters
     ----------
     trial : str or Motion
+        A trial id or file (loaded with :func:`load_trial`: a BVH conversion's frame-0
+        reference pose is dropped, and ``start``/``frames`` count from the first
+        captured frame), or a motion as it is.
     category : str
     seed : int
         Noise seed of the virtual remotes (also seeds the warp and the mounting jitter).

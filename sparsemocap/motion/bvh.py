@@ -8,7 +8,8 @@ rotation channels in the order listed, ``Zrotation Xrotation Yrotation`` meaning
 per file unit); by default it is detected: a rest skeleton taller than 10 file units
 is taken to be in centimetres (the CMU conversions, and our own files), otherwise in
 metres. Angles are degrees. A reference pose in frame 0 (as in the shared CMU BVH
-conversions) is kept as a frame; drop it with ``motion.cut(1)``.
+conversions) is kept as a frame here; :func:`sparsemocap.motion.load_trial`, the
+loader of trials everywhere else, drops it (:func:`sparsemocap.motion.data.has_reference_pose`).
 
 Writing (:func:`write_bvh`): centimetres, degrees, root ``OFFSET 0 0 0`` with
 ``Xposition Yposition Zposition`` plus rotation channels; each joint keeps its own

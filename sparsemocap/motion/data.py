@@ -23,6 +23,7 @@ import urllib.error
 import urllib.request
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 ENV_VAR = "SPARSEMOCAP_DATA"
@@ -160,6 +161,68 @@ def find_trial(trial: str, root=None) -> Path:
             tried.append(str(p))
     raise DataNotFoundError(f"trial {trial} not found (looked for {', '.join(tried)}); "
                             f"download it with 'sparsemocap data fetch {trial}'")
+
+
+def trial_path(trial, root=None) -> Path:
+    """The motion file of a trial given by path (an existing file, returned as is) or by id (:func:`find_trial`).
+
+    Raises :class:`DataNotFoundError` as :func:`find_trial` does (a trial id that is
+    nowhere, or a path that does not exist).
+    """
+    p = Path(trial)
+    return p if p.exists() else find_trial(str(trial), root)
+
+
+def has_reference_pose(motion) -> bool:
+    """Whether frame 0 of ``motion`` is the reference pose of a CMU BVH conversion, not a captured frame.
+
+    The shared BVH conversions (``cmu_bvh/``: ``124_04``, ``06_14``) have one frame
+    more than CMU's index: frame 0 has zero root rotation and near-zero joint angles,
+    a reference pose the converter added (see the shared data README, section
+    "BVH: cmu_bvh/", note "Frames"). It is recognised by a BVH skeleton (CMU-BVH
+    joint names: ``skeleton.kind == "bvh"``) whose frame 0 has exactly no root
+    rotation, which a captured frame never has; so a BVH cut from such a file
+    (``motion convert --start``), or one written from an ASF motion, keeps its frame 0.
+    """
+    if motion.skeleton.kind != "bvh" or motion.n_frames < 2:
+        return False
+    return bool(np.allclose(motion.rotations[0, 0], (1.0, 0.0, 0.0, 0.0), rtol=0.0, atol=1e-9))
+
+
+def load_trial(trial, root=None, frames: tuple[int, int] | None = None):
+    """A CMU trial given by id (``"124_04"``, found under ``data_root(root)``) or by file path, as a Motion.
+
+    The one loader of trials for evaluation, training data and the live graph. A BVH
+    conversion's frame-0 reference pose (:func:`has_reference_pose`) is dropped: it is
+    no captured frame, and playing it would put a jump (a large fake acceleration)
+    between it and the first real frame. Frames of the result, and ``frames``, count
+    from the first captured frame; ``motion.meta["cut"]`` gives the file's own frame
+    numbers ``[start, stop)`` (e.g. ``(1, 727)`` for the whole of ``124_04``).
+
+    Parameters
+    ----------
+    trial : str or path-like
+    root : path-like, optional
+        Data root for trial ids (default: see :func:`data_root`).
+    frames : (int, int), optional
+        Keep only frames ``[start, stop)`` of the result (after the reference pose is
+        dropped); a stop past the end is clamped.
+
+    Raises
+    ------
+    DataNotFoundError
+        The trial or file does not exist (a FileNotFoundError, so an OSError).
+    ValueError
+        A malformed trial id, a malformed file (MotionFormatError) or an empty ``frames`` range.
+    """
+    from .io import load_motion  # io imports this module (trial ids); imported here to keep the modules acyclic
+
+    m = load_motion(trial_path(trial, root))
+    if has_reference_pose(m):
+        m = m.cut(1)
+    if frames is not None:
+        m = m.cut(int(frames[0]), min(int(frames[1]), m.n_frames))
+    return m
 
 
 def _download(url: str, dest: Path, timeout: float, progress) -> None:

@@ -6,6 +6,9 @@ trial, one seeded virtual Wii Remote per site (~100 Hz with jitter, noise,
 quantisation, bias; bias estimated at rest and removed). Device seeds are
 derived from ``seed`` exactly as :func:`sparsemocap.sensors.dataset.synth_take`
 does, so the graph sees the same devices as an offline take with that seed.
+Trials are loaded with :func:`sparsemocap.motion.load_trial`, as for training and
+evaluation: trial time 0 is the first captured frame (a BVH conversion's frame-0
+reference pose is dropped).
 """
 
 from __future__ import annotations
@@ -13,6 +16,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+# The one trial loader (a BVH conversion's frame-0 reference pose dropped, so the graph does not play it and
+# then jump to the first captured frame), re-exported as ``sim.load_trial``.
+from sparsemocap.motion.data import load_trial
 
 __all__ = ["load_trial", "load_trial_parameter", "hold_after", "device_samples", "truth_frames", "SiteSamples", "merged_order"]
 
@@ -24,22 +31,6 @@ class SiteSamples:
     times: np.ndarray
     accel: np.ndarray
     gyro: np.ndarray
-
-
-def load_trial(trial: str, data_root=None, frames: tuple[int, int] | None = None):
-    """The trial's :class:`~sparsemocap.motion.Motion` (id like ``"02_02"`` or a file path), optionally cut."""
-    from pathlib import Path
-
-    from sparsemocap.motion import load_motion
-    from sparsemocap.motion.data import find_trial
-
-    path = Path(trial)
-    if not path.exists():
-        path = find_trial(trial, data_root)
-    m = load_motion(path)
-    if frames is not None:
-        m = m.cut(int(frames[0]), min(int(frames[1]), m.n_frames))
-    return m
 
 
 def load_trial_parameter(node, trial: str, name: str = "trial"):

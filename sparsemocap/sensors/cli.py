@@ -24,7 +24,7 @@ def _parse_frames(text: str) -> tuple[int, int]:
     try:
         a, b = (int(x) for x in text.split(":"))
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--frames must look like START:STOP (source frames), got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"--frames must look like START:STOP (frame numbers), got {text!r}") from None
     if not 0 <= a < b:
         raise argparse.ArgumentTypeError(f"--frames needs 0 <= START < STOP, got {text!r}")
     return a, b
@@ -121,8 +121,7 @@ def _cmd_info(args) -> int:
 def _cmd_simulate_collect(args) -> int:
     import numpy as np
 
-    from sparsemocap.motion import load_motion
-    from sparsemocap.motion.data import DataNotFoundError, find_trial
+    from sparsemocap.motion.data import DataNotFoundError, load_trial
     from sparsemocap.sensors.collection import SimulatedUser, simulate_collection
     from sparsemocap.sensors.dataset import THESIS_CATEGORIES, DatasetError, TrainingDataset
 
@@ -131,12 +130,7 @@ def _cmd_simulate_collect(args) -> int:
         sys.stderr.write(f"error: {bad}\n")
         return 2
     try:
-        from pathlib import Path
-
-        path = Path(args.trial) if Path(args.trial).exists() else find_trial(args.trial, args.data)
-        motion = load_motion(path)
-        if args.frames:
-            motion = motion.cut(args.frames[0], min(args.frames[1], motion.n_frames))
+        motion = load_trial(args.trial, args.data, args.frames)  # a BVH conversion's reference pose dropped
         take, run = simulate_collection(
             motion, rate=args.rate, boundaries=args.segment, warp=args.warp,
             user=SimulatedUser(seed=args.seed), device_seed=args.seed * 100,
@@ -174,7 +168,9 @@ def _register_dataset(subparsers) -> None:
     s.add_argument("--config", help="sensor config YAML (sites, trajectory filter, Wii Remote parameters; "
                                     "default: the built-in defaults, as in config/sensors.yaml)")
     s.add_argument("--sites", help="comma-separated subset of the sites (default: all four)")
-    s.add_argument("--frames", type=_parse_frames, help="only source frames START:STOP of each trial")
+    s.add_argument("--frames", type=_parse_frames,
+                   help="only frames START:STOP of each trial, counted from its first captured frame "
+                        "(a BVH conversion's frame-0 reference pose is always dropped)")
     s.add_argument("--cutoff", type=float, default=None, help="sensor low-pass cut-off, Hz (0 disables; default 10)")
     s.add_argument("--mirror", action="store_true", help="also add each trial's left/right mirror image")
     s.add_argument("--no-noise", action="store_true", help="ideal sensors: skip the Wii Remote model")
@@ -193,7 +189,9 @@ def _register_dataset(subparsers) -> None:
                         "stretch linearly; buttons = stretch press to press (the thesis as written); "
                         "none = real time, no warping (a baseline) (default activity)")
     c.add_argument("--rate", type=float, default=60.0, help="model frame rate, Hz (default 60)")
-    c.add_argument("--frames", type=_parse_frames, help="only source frames START:STOP")
+    c.add_argument("--frames", type=_parse_frames,
+                   help="only frames START:STOP, counted from the first captured frame "
+                        "(a BVH conversion's frame-0 reference pose is always dropped)")
     c.add_argument("--category", help="category (default: the thesis category, else 'unknown')")
     c.add_argument("--data", help="data root (default: see sparsemocap.motion.data)")
     c.set_defaults(func=_cmd_simulate_collect)

@@ -661,7 +661,9 @@ GLITCH_ACCEL = 20 * 9.80665
 
 
 def _glitch_warnings(ideal, fps: float, first_frame: int, trial: str = "TRIAL") -> list[str]:
-    """Say where the ideal signals are implausible (mocap glitches such as a BVH's reference-pose frames).
+    """Say where the ideal signals are implausible (mocap glitches such as the arm swing that starts the
+    BVH conversions, after their reference pose). ``first_frame`` is the file's frame number of ``ideal``'s
+    frame 0, so the frames named and the advice are in the file's own frame numbers (``motion convert``'s).
 
     The advice names ``motion convert --start/--stop``, which every caller can use
     (``reconstruct`` has no frame option, and train's ``frames:`` keeps the first N).
@@ -696,7 +698,14 @@ def synth_take(
 ) -> Take:
     """One take of :func:`synth_dataset` (same parameters; ``seed`` seeds this take's devices).
 
-    ``motion`` may be given directly (then ``trial`` only names the take).
+    The trial is loaded with :func:`sparsemocap.motion.load_trial`, as the evaluation
+    and the live graph load it: a BVH conversion's frame-0 reference pose is dropped,
+    so ``frames`` count from the first captured frame. The provenance's
+    ``source.frames`` (and the frame numbers of glitch warnings) are the file's own
+    frame numbers ``[start, stop)``, for ``motion convert --start/--stop`` and for
+    anyone reading the file: for a BVH conversion, one more than the ``frames`` given.
+    ``motion`` may be given directly (then ``trial`` only names the take; ``frames``
+    cut it; ``source.frames`` come from its ``meta["cut"]``, else ``[0, n_frames]``).
     ``mirror`` uses the left/right mirror image of the motion (take name
     ``<trial>~mirror``); its sites keep their names, so ``left_wrist`` is then on
     the mirrored skeleton's left arm (the original's right arm, reflected).
@@ -708,21 +717,17 @@ def synth_take(
 
     sites = tuple(DEFAULT_SITES if sites is None else sites)
     if motion is None:
-        from sparsemocap.motion import load_motion
-        from sparsemocap.motion.data import find_trial
+        from sparsemocap.motion.data import load_trial
 
-        path = Path(trial)
-        if not path.exists():
-            path = find_trial(trial, data_root)
-        motion = load_motion(path)
-    else:
-        path = Path(motion.source) if motion.source else None
-    name = motion.name or Path(trial).stem
-    source_frames = [0, motion.n_frames]
-    if frames is not None:
         # A stop past the end is clamped: "the first N frames" of a shorter trial is all of it.
+        motion = load_trial(trial, data_root, frames)  # a BVH conversion's frame-0 reference pose dropped
+    elif frames is not None:
         motion = motion.cut(int(frames[0]), min(int(frames[1]), motion.n_frames))
-        source_frames = [int(frames[0]), int(frames[0]) + motion.n_frames]
+    path = Path(motion.source) if motion.source else None
+    name = motion.name or Path(trial).stem
+    # In the file's own frame numbers (Motion.cut keeps them in meta["cut"]): a BVH conversion's frames
+    # after its reference pose start at 1.
+    source_frames = [int(v) for v in motion.meta.get("cut", (0, motion.n_frames))]
     if mirror:
         motion = motion.mirror()
     # At the mocap rate: the device interpolates it at its own sample times.
@@ -823,8 +828,9 @@ def synth_dataset(
     device_params : WiimoteParams or mapping, optional
         Wii Remote model parameters (default: its documented defaults).
     frames : (int, int), optional
-        Keep only source frames ``[a, b)`` of each trial (short tests, excerpts); a stop
-        past the end is clamped.
+        Keep only frames ``[a, b)`` of each trial (short tests, excerpts), counted from
+        its first captured frame (a BVH conversion's frame-0 reference pose is dropped
+        first; see :func:`synth_take`); a stop past the end is clamped.
     trajectory_filter : mapping, optional
         ``position_cutoff_hz`` / ``orientation_cutoff_hz`` of the IMU synthesis
         (default: the sensors module's), e.g. ``load_sensor_config()["filter"]``.

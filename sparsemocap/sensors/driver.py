@@ -766,10 +766,10 @@ def virtual_remote(trial: str, site: str, seed: int = 0, faults=None, paced: boo
     if trial == "still":
         sig = rest_signals(max(rest_s, 1.0), rate, site)
     else:
-        from sparsemocap.motion import load_motion
+        from sparsemocap.motion import load_trial
         from sparsemocap.sensors.sites import synthesize
 
-        motion = synthesize(load_motion(trial), [by_name[site]])
+        motion = synthesize(load_trial(trial), [by_name[site]])
         rate = motion.rate
         if rest_s > 0:
             rest = rest_signals(rest_s, rate, site)

@@ -114,8 +114,8 @@ def test_take_reloads_its_motion(walk, shared_data):
 
 
 def test_bvh_trial(shared_data):
-    # Frames 0-7 of this BVH swing the arms in from the conversion's reference pose (wrists at ~24 m/s):
-    # start after them.
+    # Frames 1-8 of this BVH (after the conversion's frame-0 reference pose, which is dropped) swing the
+    # arms in from that pose (wrists at ~24 m/s): start after them.
     ds = synth_dataset(["124_04"], seed=1, data_root=shared_data, frames=(20, 140))
     take = ds[0]
     assert take.category == "basketball free throw" and take.skeleton["kind"] == "bvh"
@@ -145,7 +145,10 @@ def test_mocap_glitches_are_reported(shared_data, caplog):
     with caplog.at_level("WARNING", logger="sparsemocap.sensors.dataset"):
         ds = synth_dataset(["124_04"], seed=1, data_root=shared_data, frames=(0, 60))
     (warning,) = ds[0].provenance["warnings"]
-    assert "above 20 g" in warning and "source frame(s) 2-8" in warning
+    # Frames in the file's numbering: the take starts at file frame 1 (the reference pose, frame 0, is
+    # dropped). File frame 2 is no longer above 20 g: its excess came from the jump out of the reference pose.
+    assert ds[0].provenance["source"]["frames"] == [1, 61]
+    assert "above 20 g" in warning and "source frame(s) 3-8" in warning
     # The advice works everywhere (reconstruct has no --frames; train's frames: keeps the first N):
     # cut the glitch off the start with motion convert, which has --start.
     assert "`sparsemocap motion convert 124_04 --start 9 -o cut.bvh`" in warning
