@@ -1,0 +1,107 @@
+"""Where could the output's jitter go, and at what cost? A validation-only study (training data only).
+
+`python bench/jitter_validate.py SELECTION_JSON` fits ours as chosen (`selection.json`) on every validation fold
+of the six single-motion models (`protocol.single_motion_validation_folds`: no test trial is read), decodes the
+fold's validation takes and scores them as the evaluation does (`protocol.score`: RMS by eq. 25, heading-free RMS,
+jitter relative to the truth), under:
+
+- the junction as it is (the offset decays linearly over `transition_frames`, 8 as chosen);
+- the junction's offset decaying along a smooth cubic, (1 − u)²(1 + 2u), zero slope at both ends, instead;
+- a causal first-order low-pass of the output's canonical positions, time constant 1, 2, 3 and 5 frames;
+- a causal alpha-beta (position and velocity) filter of them, α 0.7, 0.5, 0.35, 0.25, β = α² / (2 − α)
+  (Benedict–Bordner), which follows a constant velocity without lag.
+
+The filters act on positions, what the jitter metric measures; a player would filter rotations, with the same
+latency (the first-order filter lags by its time constant). Writes bench/results/jitter_validate.md;
+docs/results.md, "What to try next", item 11.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import sparsemocap.model.blend as blend
+from sparsemocap.eval import protocol as P
+from sparsemocap.eval.config import load_eval_config
+from sparsemocap.eval.methods import reconstruct_canonical
+from sparsemocap.motion.retarget import canonical_rest
+
+LOW_PASS_FRAMES = (1, 2, 3, 5)
+ALPHAS = (0.7, 0.5, 0.35, 0.25)
+
+
+def smooth_offset_weights(n_frames: int, transition_frames: int) -> np.ndarray:
+    """The junction offset's share at each played frame along (1 − u)²(1 + 2u), u = (t + 1) / (T + 1)."""
+    u = np.clip((np.arange(n_frames) + 1) / (transition_frames + 1), 0.0, 1.0)
+    return (1 - u) ** 2 * (1 + 2 * u)
+
+
+def low_pass(x: np.ndarray, frames: float) -> np.ndarray:
+    """Causal first-order low-pass along axis 0, time constant ``frames``."""
+    a = 1 - np.exp(-1 / frames)
+    y = np.empty_like(x)
+    y[0] = x[0]
+    for i in range(1, len(x)):
+        y[i] = y[i - 1] + a * (x[i] - y[i - 1])
+    return y
+
+
+def alpha_beta(x: np.ndarray, alpha: float) -> np.ndarray:
+    """Causal alpha-beta filter along axis 0 (per frame), β = α² / (2 − α)."""
+    beta = alpha * alpha / (2 - alpha)
+    y, v = np.empty_like(x), np.zeros_like(x[0])
+    y[0] = x[0]
+    for i in range(1, len(x)):
+        r = x[i] - (y[i - 1] + v)
+        y[i] = y[i - 1] + v + alpha * r
+        v = v + beta * r
+    return y
+
+
+def main(argv) -> int:
+    if not argv:
+        print("usage: python bench/jitter_validate.py RESULTS/selection.json", file=sys.stderr)
+        return 2
+    chosen = json.loads(Path(argv[0]).read_text())
+    cfg = load_eval_config()
+    sh, fps = cfg["heading_alignment"], cfg["rate"]
+    settings = ([("as chosen", None)] + [("smooth junction", None)]
+                + [(f"low-pass {f} frames", lambda c, f=f: low_pass(c, f)) for f in LOW_PASS_FRAMES]
+                + [(f"alpha-beta α {a}", lambda c, a=a: alpha_beta(c, a)) for a in ALPHAS])
+    lines = ["# Output jitter on the validation folds (training data only)", "",
+             f"`python bench/jitter_validate.py {argv[0]}`: ours as chosen, mean over the validation takes of RMS / "
+             "heading-free RMS (cm) and of the jitter ratio (its largest over the takes in brackets).", "",
+             "| model | setting | RMS | heading-free | jitter × (max) |", "|---|---|---:|---:|---:|"]
+    linear = blend.transition_offset_weights
+    for m, train, folds in P.single_motion_validation_folds(cfg):
+        params = next(p for c, _, p in P.candidates(cfg, m["params"])["ours"] if c == chosen[m["name"]]["chosen"]["ours"])
+        skeleton = P._ref_skeleton(train)
+        pred_rest = canonical_rest(skeleton)
+        fits = [P._fit("ours", params, tr) for tr, _ in folds]
+        for label, post in settings:
+            blend.transition_offset_weights = smooth_offset_weights if label == "smooth junction" else linear
+            scores = []
+            try:
+                for est, (_, va) in zip(fits, folds):
+                    for v in va:
+                        c = reconstruct_canonical(est, v.sensors, skeleton, fps).canonical
+                        s = P.score(c if post is None else post(c), v.canonical, pred_rest,
+                                    canonical_rest(v.truth.skeleton), sh)
+                        scores.append((s["rms_cm"], s["rms_heading_free_cm"], s["jitter_ratio"]))
+            finally:
+                blend.transition_offset_weights = linear
+            a = np.array(scores)
+            lines.append(f"| {m['name']} | {label} | {a[:, 0].mean():.3f} | {a[:, 1].mean():.3f} | "
+                         f"{a[:, 2].mean():.2f} ({a[:, 2].max():.2f}) |")
+            print(lines[-1], flush=True)
+    out = Path(__file__).resolve().parent / "results" / "jitter_validate.md"
+    out.write_text("\n".join(lines) + "\n")
+    print(f"wrote {out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
