@@ -52,11 +52,12 @@ def cmu_trials(data_root: Path) -> tuple[list[tuple[str, str]], list[tuple[str, 
 
 def cmu_takes(data_root: Path, seed: int = 1) -> tuple[list[Take], list[Take]]:
     """Training and test takes (virtual Wii Remotes; test noise seeds differ from training's)."""
+    from sparsemocap.eval.config import load_eval_config
     from sparsemocap.eval.takes import load_trial, make_take
 
     train, test = cmu_trials(data_root)
     ref = load_trial(train[0][0], data_root).skeleton
-    trim = {"124_04": 10, "06_14": 10}  # BVH conversions jump in their first frames (config/eval.yaml)
+    trim = load_eval_config()["trim_start"]  # the BVH conversions' arm swing in their first frames
     mk = lambda t, c, s: make_take(t, category=c, seed=s, skeleton=ref, data_root=data_root,  # noqa: E731
                                    start=trim.get(t, 0)).take
     return ([mk(t, c, seed + i) for i, (t, c) in enumerate(train)],

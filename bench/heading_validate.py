@@ -5,13 +5,14 @@ plays from its clips, reconstructing the test trials); the tables of docs/result
 """
 import sys, json, time
 import numpy as np
+from sparsemocap.eval.config import load_eval_config
 from sparsemocap.eval.takes import make_take, load_trial
 from sparsemocap.motion import quat
 from sparsemocap.model.heading import sensed_yaw_rate, sensed_heading, site_weights, YawRateTracker
 from sparsemocap.model import ReconstructionModel
 
 FPS = 60.0
-TRIM = {"124_04": 10, "06_14": 10}
+TRIM = load_eval_config()["trim_start"]  # frames cut at the start of a trial, as the evaluation cuts them
 CAT = {"02_01": "walking", "02_02": "walking", "02_07": "sword playing", "02_08": "sword playing", "02_09": "sword playing",
        "124_01": "baseball pitch", "124_02": "baseball pitch", "06_14": "basketball free throw", "124_04": "basketball free throw"}
 
