@@ -10,9 +10,7 @@ docs/results.md, "What to try next", item 12.
 """
 from __future__ import annotations
 
-import json
 import sys
-from pathlib import Path
 
 import numpy as np
 
@@ -23,12 +21,13 @@ from sparsemocap.model.clips import make_clips
 from sparsemocap.model.reduce import SensorPCA
 from sparsemocap.motion.retarget import canonical_rest
 
+from _study import ours_as_chosen, selection_arg, write_results
+
 
 def main(argv) -> int:
-    if not argv:
-        print("usage: python bench/feature_weight_validate.py RESULTS/selection.json [1,2,3,5]", file=sys.stderr)
+    chosen = selection_arg(argv, "feature_weight_validate.py", "[1,2,3,5]")
+    if chosen is None:
         return 2
-    chosen = json.loads(Path(argv[0]).read_text())
     weights = [float(x) for x in (argv[1] if len(argv) > 1 else "1,2,3,5").split(",")]
     cfg = load_eval_config()
     sh, fps = cfg["heading_alignment"], cfg["rate"]
@@ -40,7 +39,7 @@ def main(argv) -> int:
              "| model | accel/gyro variance | w | folds | mean | vs w = 1 |", "|---|---:|---:|---|---:|---:|"]
     ratios = {w: [] for w in weights}
     for m, train, folds in P.single_motion_validation_folds(cfg):
-        params = next(p for c, _, p in P.candidates(cfg, m["params"])["ours"] if c == chosen[m["name"]]["chosen"]["ours"])
+        params = ours_as_chosen(cfg, m, chosen)
         skeleton = P._ref_skeleton(train)
         pred_rest = canonical_rest(skeleton)
         length = params.get("length", 10)
@@ -61,9 +60,7 @@ def main(argv) -> int:
             print(lines[-1], flush=True)
     lines += ["", "Mean over the six models of (mean fold RMS at w) / (at w = 1): "
               + ", ".join(f"w {w:g}: {np.mean(ratios[w]):.4f}" for w in weights)]
-    out = Path(__file__).resolve().parent / "results" / "feature_weight_validate.md"
-    out.write_text("\n".join(lines) + "\n")
-    print(f"wrote {out}", file=sys.stderr)
+    write_results("feature_weight_validate.md", lines)
     return 0
 
 

@@ -17,9 +17,7 @@ docs/results.md, "What to try next", item 11.
 """
 from __future__ import annotations
 
-import json
 import sys
-from pathlib import Path
 
 import numpy as np
 
@@ -28,6 +26,8 @@ from sparsemocap.eval import protocol as P
 from sparsemocap.eval.config import load_eval_config
 from sparsemocap.eval.methods import reconstruct_canonical
 from sparsemocap.motion.retarget import canonical_rest
+
+from _study import ours_as_chosen, selection_arg, write_results
 
 LOW_PASS_FRAMES = (1, 2, 3, 5)
 ALPHAS = (0.7, 0.5, 0.35, 0.25)
@@ -62,10 +62,9 @@ def alpha_beta(x: np.ndarray, alpha: float) -> np.ndarray:
 
 
 def main(argv) -> int:
-    if not argv:
-        print("usage: python bench/jitter_validate.py RESULTS/selection.json", file=sys.stderr)
+    chosen = selection_arg(argv, "jitter_validate.py")
+    if chosen is None:
         return 2
-    chosen = json.loads(Path(argv[0]).read_text())
     cfg = load_eval_config()
     sh, fps = cfg["heading_alignment"], cfg["rate"]
     settings = ([("as chosen", None)] + [("smooth junction", None)]
@@ -77,7 +76,7 @@ def main(argv) -> int:
              "| model | setting | RMS | heading-free | jitter × (max) |", "|---|---|---:|---:|---:|"]
     linear = blend.transition_offset_weights
     for m, train, folds in P.single_motion_validation_folds(cfg):
-        params = next(p for c, _, p in P.candidates(cfg, m["params"])["ours"] if c == chosen[m["name"]]["chosen"]["ours"])
+        params = ours_as_chosen(cfg, m, chosen)
         skeleton = P._ref_skeleton(train)
         pred_rest = canonical_rest(skeleton)
         fits = [P._fit("ours", params, tr) for tr, _ in folds]
@@ -97,9 +96,7 @@ def main(argv) -> int:
             lines.append(f"| {m['name']} | {label} | {a[:, 0].mean():.3f} | {a[:, 1].mean():.3f} | "
                          f"{a[:, 2].mean():.2f} ({a[:, 2].max():.2f}) |")
             print(lines[-1], flush=True)
-    out = Path(__file__).resolve().parent / "results" / "jitter_validate.md"
-    out.write_text("\n".join(lines) + "\n")
-    print(f"wrote {out}", file=sys.stderr)
+    write_results("jitter_validate.md", lines)
     return 0
 
 

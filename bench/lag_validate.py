@@ -10,9 +10,7 @@ Writes bench/results/lag_validate.md; docs/results.md, "What to try next", item 
 """
 from __future__ import annotations
 
-import json
 import sys
-from pathlib import Path
 
 import numpy as np
 
@@ -21,6 +19,8 @@ from sparsemocap.eval import protocol as P
 from sparsemocap.eval.config import load_eval_config
 from sparsemocap.model.pipeline import run_stream
 from sparsemocap.motion import canonical_indices
+
+from _study import ours_as_chosen, selection_arg, write_results
 
 LAGS = (0, 1, 2)
 
@@ -69,18 +69,16 @@ def lagged_errors(model, take, canon_idx) -> dict[int, float]:
 
 
 def main(argv) -> int:
-    if not argv:
-        print("usage: python bench/lag_validate.py RESULTS/selection.json", file=sys.stderr)
+    chosen = selection_arg(argv, "lag_validate.py")
+    if chosen is None:
         return 2
-    chosen = json.loads(Path(argv[0]).read_text())
     cfg = load_eval_config()
     lines = ["# Fixed-lag decision on the validation folds (training data only)", "",
              f"`python bench/lag_validate.py {argv[0]}`: heading-free RMS (cm) of the best path's clip, last hop "
              "frames, at lag 0 (played now), 1 and 2 observations; per fold.", "",
              "| model | fold | " + " | ".join(f"lag {k}" for k in LAGS) + " |", "|---|---|" + "---:|" * len(LAGS)]
     for m, train, folds in P.single_motion_validation_folds(cfg):
-        label = chosen[m["name"]]["chosen"]["ours"]
-        params = next(c[2] for c in P._candidates(cfg, m["params"])["ours"] if c[0] == label)
+        params = ours_as_chosen(cfg, m, chosen)
         idx = canonical_indices(P._ref_skeleton(train))
         for tr, va in folds:
             model = P._fit("ours", params, tr)
@@ -88,9 +86,7 @@ def main(argv) -> int:
             mean = {k: np.mean([e[k] for e in errs]) for k in LAGS}
             lines.append(f"| {m['name']} | {P.fold_kind(va)} | " + " | ".join(f"{mean[k]:.3f}" for k in LAGS) + " |")
             print(lines[-1], flush=True)
-    out = Path(__file__).resolve().parent / "results" / "lag_validate.md"
-    out.write_text("\n".join(lines) + "\n")
-    print(f"wrote {out}", file=sys.stderr)
+    write_results("lag_validate.md", lines)
     return 0
 
 

@@ -11,9 +11,7 @@ pelvis turns may differ. Writes bench/results/limb_oracle.md; docs/results.md, "
 """
 from __future__ import annotations
 
-import json
 import sys
-from pathlib import Path
 
 import numpy as np
 
@@ -22,6 +20,8 @@ from sparsemocap.eval.config import load_eval_config
 from sparsemocap.eval.methods import oracle_pose
 from sparsemocap.motion import CANONICAL_NAMES
 from sparsemocap.motion.retarget import canonical_rest
+
+from _study import selection_arg, write_results
 
 UPPER = ("spine", "chest", "neck", "head", "left_shoulder", "left_elbow", "left_wrist",
          "right_shoulder", "right_elbow", "right_wrist")
@@ -35,10 +35,9 @@ def groups() -> list[np.ndarray]:
 
 
 def main(argv) -> int:
-    if not argv:
-        print("usage: python bench/limb_oracle.py RESULTS/selection.json", file=sys.stderr)
+    chosen = selection_arg(argv, "limb_oracle.py")
+    if chosen is None:
         return 2
-    chosen = json.loads(Path(argv[0]).read_text())
     cfg = load_eval_config()
     sh = cfg["heading_alignment"]
     lines = ["# Per-limb retrieval floor on the validation folds (training data only)", "",
@@ -64,9 +63,7 @@ def main(argv) -> int:
             lines.append(f"| {m['name']} | {P.fold_kind(va)} | {ours[k]:.3f} | {w[0]:.3f} / {w[1]:.3f} | "
                          f"{lb[0]:.3f} / {lb[1]:.3f} | {100 * (lb[0] - w[0]) / w[0]:+.0f} % |")
             print(lines[-1], flush=True)
-    out = Path(__file__).resolve().parent / "results" / "limb_oracle.md"
-    out.write_text("\n".join(lines) + "\n")
-    print(f"wrote {out}", file=sys.stderr)
+    write_results("limb_oracle.md", lines)
     return 0
 
 
