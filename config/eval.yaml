@@ -206,6 +206,11 @@ mixed:
 # Mocap frames dropped at the start of a trial (after a BVH's frame-0 reference pose): the two BVH
 # conversions jump in their first frames (over 20 g of ideal acceleration in frames 2-7).
 trim_start: {"124_04": 10, "06_14": 10}
+# The training poses every method retrieves and plays, low-passed (zero-phase Butterworth) at this cut-off, Hz,
+# as the virtual sensors' trajectories are (docs/sensors.md): marker jitter out of the database; the truth scored
+# against stays as captured. null: poses as captured (every run before this one). docs/results.md, "Why this
+# selection", item 9 (bench/pose_cutoff_validate.py: RMS-neutral on the validation folds, jitter lower)
+pose_cutoff_hz: 8.0
 
 # The sensors carry no absolute heading: every reconstruction (and reference row) is turned about the
 # vertical by the one angle per test take that best fits the ground truth ("sequence": least squares

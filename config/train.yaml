@@ -10,6 +10,7 @@ rate: 60.0                 # model frame rate, Hz
 data_root: null            # null: $SPARSEMOCAP_DATA, config/data.yaml, ../shared/data
 sites: null                # null: the four default sites (config/sensors.yaml); or a list of their names, e.g. [left_wrist, right_ankle], or of {name, bone, mounting, offset} mappings
 frames: null               # only the first N mocap frames of each trial (quick runs)
+pose_cutoff_hz: 8.0        # the training poses low-passed at this cut-off, Hz (marker jitter out; null: as captured), as the evaluation does
 methods: [ours, knn, pca, lda, polynomial]
 
 # sparsemocap.model.ReconstructionModel parameters: the variant the held-out evaluation chose on training data

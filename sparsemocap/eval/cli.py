@@ -80,6 +80,7 @@ def train_models(cfg: dict, progress=None) -> tuple[dict, dict]:
     takes = []
     if cfg["dataset"]:
         from sparsemocap.sensors.dataset import TrainingDataset
+        from sparsemocap.sensors.filters import lowpass_motion
 
         from .takes import EvalTake, model_take
 
@@ -89,14 +90,16 @@ def train_models(cfg: dict, progress=None) -> tuple[dict, dict]:
         for t in ds:
             m = t.load_motion()
             ref = m.skeleton if ref is None else ref
-            takes.append(EvalTake(model_take(t, m, ref), m, None, {"take": t.name, "provenance": t.provenance}, ref))
+            posed = lowpass_motion(m, cfg["pose_cutoff_hz"])  # the poses trained on, as make_take filters them
+            takes.append(EvalTake(model_take(t, posed, ref), m, None, {"take": t.name, "provenance": t.provenance}, ref))
     else:
         ref = load_trial(cfg["trials"][0], cfg["data_root"]).skeleton
     for i, trial in enumerate(cfg["trials"]):
         cat = cfg["categories"].get(trial) or THESIS_CATEGORIES.get(trial.split("/")[-1].split(".")[0], "unknown")
         progress(f"train: {trial} ({cat}): synthesising virtual Wii Remotes ({i + 1}/{len(cfg['trials'])})")
         takes.append(make_take(trial, category=cat, seed=_seed(cfg["seed"], i), skeleton=ref, sites=_sites(cfg),
-                               rate=cfg["rate"], data_root=cfg["data_root"], frames=cfg["frames"]))
+                               rate=cfg["rate"], data_root=cfg["data_root"], frames=cfg["frames"],
+                               pose_cutoff_hz=cfg["pose_cutoff_hz"]))
     model_takes = [t.take for t in takes]
     shared = {k: cfg["model"][k] for k in ("length", "hop", "transition_frames") if k in cfg["model"]}
     n_clips = n_clips_of(model_takes, cfg["model"].get("length", 10), cfg["model"].get("hop"))

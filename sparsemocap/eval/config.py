@@ -168,6 +168,8 @@ EVAL_DEFAULTS = {
     "motions": [_MOTION],
     "mixed": {"name": "mixed", "motions": [], "params": {"*": None}, "variants": {"*": {"*": None}}},
     "trim_start": {"*": 0},
+    # low-pass of every take's poses (what the methods retrieve and play), Hz; null: as captured
+    "pose_cutoff_hz": None,
     "heading_alignment": "sequence",
     "plots": True,
     "frames": None,
@@ -186,6 +188,7 @@ TRAIN_DEFAULTS = {
     "model": {"*": None},
     "baselines": {"knn": {"*": None}, "pca": {"*": None}, "lda": {"*": None}, "polynomial": {"*": None}},
     "frames": None,
+    "pose_cutoff_hz": None,
 }
 
 
@@ -222,6 +225,7 @@ def _validate_eval(cfg, where, lines):
     if not cfg["methods"]["ours"]["variants"]:
         cfg["methods"]["ours"]["variants"] = {"thesis": {}}
     _check_frames(cfg, where, lines)
+    _check_pose_cutoff(cfg, where, lines)
     # params (and a motion's params) are one value per key; a list value inside a variant or a baseline grid
     # is a list of candidates (sparsemocap.eval.protocol.candidates)
     _check_model_params(cfg["methods"]["ours"]["params"], where, lines, ("methods", "ours", "params"))
@@ -340,6 +344,18 @@ def _check_frames(cfg, where, lines):
         raise _err(where, lines, ("frames",), f"must be null (every frame) or a number of mocap frames >= 1, got {n!r}")
 
 
+def _check_pose_cutoff(cfg, where, lines):
+    """``pose_cutoff_hz``: null or a cut-off below the Nyquist frequency of the model rate (the poses are
+    filtered at that rate)."""
+    c = cfg["pose_cutoff_hz"]
+    if c is not None and (isinstance(c, bool) or not isinstance(c, (int, float)) or not 0 < c < cfg["rate"] / 2):
+        raise _err(where, lines, ("pose_cutoff_hz",),
+                   f"must be null (poses as captured) or a cut-off in (0, {cfg['rate'] / 2:g}) Hz (below Nyquist at "
+                   f"rate {cfg['rate']:g}), got {c!r}")
+    if c is not None:
+        cfg["pose_cutoff_hz"] = float(c)
+
+
 def _check_categories(cfg, where, lines):
     """Every key of a training config's ``categories`` names one of its ``trials`` (else it would be ignored)."""
     for k in cfg["categories"]:
@@ -386,6 +402,7 @@ def load_train_config(path) -> dict:
     cfg["trials"] = [resolved[t] for t in cfg["trials"]]
     cfg["categories"] = {resolved.get(k, k): v for k, v in (cfg["categories"] or {}).items()}
     _check_frames(cfg, where, lines)
+    _check_pose_cutoff(cfg, where, lines)
     from .methods import BASELINES, METHOD_NAMES
     if not cfg["methods"]:
         raise _err(where, lines, ("methods",), f"list at least one method (of {', '.join(METHOD_NAMES)})")

@@ -156,7 +156,8 @@ class _TakeCache:
             c = self.cfg
             self._store[key] = make_take(trial, category=category, seed=seed, skeleton=skeleton, sites=_sites(c),
                                          rate=c["rate"], data_root=c["data_root"], warp=warp, mount_jitter_deg=jitter,
-                                         frames=c["frames"], start=c["trim_start"].get(str(trial), 0))
+                                         frames=c["frames"], start=c["trim_start"].get(str(trial), 0),
+                                         pose_cutoff_hz=c.get("pose_cutoff_hz"))
         return self._store[key]
 
 

@@ -17,6 +17,7 @@ from sparsemocap.motion import Motion, Skeleton, canonical_indices, quat
 # The one trial loader (a BVH conversion's frame-0 reference pose dropped), re-exported under the names used here.
 from sparsemocap.motion.data import load_trial, trial_path
 from sparsemocap.motion.retarget import retarget, same_skeleton
+from sparsemocap.sensors.filters import lowpass_motion
 
 __all__ = ["EvalTake", "load_trial", "trial_path", "time_warp", "jitter_sites", "sensor_take", "model_take", "make_take",
            "slice_take", "skeleton_from_record", "skeleton_to_record"]
@@ -129,7 +130,7 @@ def model_take(ds_take, motion_at_rate: Motion, skeleton: Skeleton):
 
 def make_take(trial: str | Motion, *, category: str, seed: int, skeleton: Skeleton | None = None, sites=None,
               rate: float = 60.0, data_root=None, warp: dict | None = None, mount_jitter_deg: float = 0.0,
-              frames: int | None = None, start: int = 0) -> EvalTake:
+              frames: int | None = None, start: int = 0, pose_cutoff_hz: float | None = None) -> EvalTake:
     """Load (or take) a trial, optionally re-perform it, synthesise its sensors and pose it on ``skeleton``.
 
     Parameters
@@ -151,6 +152,10 @@ def make_take(trial: str | Motion, *, category: str, seed: int, skeleton: Skelet
         Keep only the first ``frames`` mocap frames (short tests).
     start : int
         Drop this many mocap frames at the start first (glitches at the start of a file).
+    pose_cutoff_hz : float, optional
+        Low-pass the take's poses (what a method trained on it retrieves and plays; ``take``) at this
+        cut-off (:func:`sparsemocap.sensors.filters.lowpass_motion`), cleaning them of marker jitter; the
+        truth (``truth``, ``canonical``) and the sensors stay those of the motion as captured.
     """
     from sparsemocap.sensors.sites import DEFAULT_SITES
 
@@ -171,7 +176,9 @@ def make_take(trial: str | Motion, *, category: str, seed: int, skeleton: Skelet
     ds = sensor_take(motion, category=category, seed=seed, sites=site_list, rate=rate)
     at_rate = motion.resample(rate)
     sk = motion.skeleton if skeleton is None else skeleton
-    take = model_take(ds, at_rate, sk)
+    take = model_take(ds, lowpass_motion(at_rate, pose_cutoff_hz), sk)
+    if pose_cutoff_hz is not None:
+        info["pose_cutoff_hz"] = float(pose_cutoff_hz)
     n = take.n_frames
     truth = at_rate.cut(0, n)
     canon = truth.fk()[0][:, canonical_indices(truth.skeleton)]

@@ -76,6 +76,17 @@ def smooth_quaternions(q: np.ndarray, fps: float, cutoff_hz: float | None, order
     return quat.normalize(lowpass(q, fps, cutoff_hz, order))
 
 
+def lowpass_motion(motion, cutoff_hz: float | None, order: int = DEFAULT_ORDER):
+    """A :class:`~sparsemocap.motion.Motion` with its root translation and every joint rotation low-passed
+    (:func:`lowpass`, :func:`smooth_quaternions`; zero-phase, at the motion's own rate), e.g. a training
+    database's poses cleaned of marker jitter as the virtual sensors' trajectories are. ``None``: unchanged."""
+    if cutoff_hz is None:
+        return motion
+    return motion._with(root_translation=lowpass(motion.root_translation, motion.fps, cutoff_hz, order),
+                        rotations=smooth_quaternions(motion.rotations, motion.fps, cutoff_hz, order),
+                        pose_cutoff_hz=float(cutoff_hz))
+
+
 def second_derivative(x: np.ndarray, fps: float) -> np.ndarray:
     """Second time derivative along axis 0 by the 3-point central difference.
 

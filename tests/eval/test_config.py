@@ -2,6 +2,7 @@
 
 import textwrap
 
+import numpy as np
 import pytest
 
 from sparsemocap.eval.config import ConfigError, load_eval_config, load_train_config
@@ -48,6 +49,10 @@ BAD_EVAL_CONFIGS = [
     (GOOD + "mixed: {motions: [walking, swimming]}\n", r"mixed\.motions\[1\]: unknown motion 'swimming'"),
     ("motions:\n  - {name: walking, test: '02_02'}\n", r"motions\[0\]: key 'train' must list at least one trial"),
     (GOOD + "heading_alignment: per-frame\n", r"heading_alignment: must be sequence, start or none, got 'per-frame'"),
+    # the poses are filtered at the model rate (60 Hz): the cut-off must stay below its Nyquist frequency
+    (GOOD + "pose_cutoff_hz: 30\n", r"pose_cutoff_hz: must be null \(poses as captured\) or a cut-off in \(0, 30\) Hz"),
+    (GOOD + "pose_cutoff_hz: 0\n", r"pose_cutoff_hz: must be null"),
+    (GOOD + "pose_cutoff_hz: yes\n", r"pose_cutoff_hz: must be null"),
     # valid one by one, not together: refused as the config loads, naming the candidate (no run first)
     (GOOD + "methods:\n  ours:\n    variants:\n      late: {window: [1, 3], decision_lag: 1}\n",
      r"eval\.yaml:6: methods\.ours\.variants\.late: candidate \{'window': 1\} \(with the params of motion 'walking'\): "
@@ -100,3 +105,23 @@ def test_trial_paths_are_relative_to_the_config_file_as_the_dataset_is(tmp_path,
     first = str(folder / "../mocap/02/02_01.amc")
     assert cfg["trials"] == [first, "02_02", "/abs/09_06.amc"]
     assert cfg["categories"][first] == "walking"
+
+
+def test_train_config_pose_cutoff_is_checked_and_trains_on_filtered_poses(tmp_path, shared_data):
+    from sparsemocap.eval.cli import train_models
+    from sparsemocap.eval.takes import make_take
+
+    p = _write(tmp_path, "trials: ['02_01']\npose_cutoff_hz: 45\n", "train.yaml")
+    with pytest.raises(ConfigError, match=r"train\.yaml:2: pose_cutoff_hz: must be null \(poses as captured\) or a "
+                                          r"cut-off in \(0, 30\) Hz"):
+        load_train_config(p)
+    fitted = {}
+    for c in ("null", "8"):
+        p = _write(tmp_path, f"trials: ['02_01']\ndata_root: {shared_data}\nframes: 240\nmethods: [knn]\n"
+                             f"pose_cutoff_hz: {c}\n", "train.yaml")
+        fitted[c] = train_models(load_train_config(p), progress=lambda _: None)[0]["knn"]
+    # the clips hold the take's poses as make_take filters them (the sensors, hence the windows, are unchanged)
+    take = make_take("02_01", category="walking", seed=1, data_root=shared_data, frames=240, pose_cutoff_hz=8.0).take
+    np.testing.assert_allclose(fitted["8"].clips_.rotations[0], take.rotations[:10], atol=1e-12)
+    np.testing.assert_array_equal(fitted["8"].clips_.sensors, fitted["null"].clips_.sensors)
+    assert not np.allclose(fitted["8"].clips_.rotations, fitted["null"].clips_.rotations, atol=1e-4)

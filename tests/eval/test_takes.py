@@ -56,3 +56,39 @@ def test_jitter_sites_turns_each_mounting_by_a_few_degrees(shared_data):
     assert jitter_sites(DEFAULT_SITES, sk, 5.0, seed=2)[0].mounting == jittered[0].mounting  # seeded
     with pytest.raises(KeyError):
         jitter_sites(DEFAULT_SITES, Skeleton(["hip"], [-1], [[0, 0, 0]], kind="bvh"), 5.0)
+
+
+def test_lowpass_motion_keeps_slow_motion_and_removes_marker_jitter():
+    from sparsemocap.sensors.filters import lowpass_motion
+
+    # root: a 1 Hz sway plus 25 Hz "marker jitter" at 60 fps; the zero-phase 4th-order Butterworth at 8 Hz,
+    # run forward and backward, passes |H|^2 = 1 / (1 + (f / 8)^8): 1 - 4e-8 at 1 Hz, 1.1e-4 at 25 Hz
+    fps, n = 60.0, 600
+    t = np.arange(n) / fps
+    m = _line_motion(n, fps)
+    slow, fast = 0.05 * np.sin(2 * np.pi * 1.0 * t), 0.002 * np.sin(2 * np.pi * 25.0 * t)
+    m.root_translation[:, 2] = slow + fast
+    assert lowpass_motion(m, None) is m
+    f = lowpass_motion(m, 8.0)
+    inner = slice(120, n - 120)  # away from the padded ends
+    np.testing.assert_allclose(f.root_translation[inner, 2], slow[inner], atol=0.002 * 2e-4 + 0.05 * 1e-6)
+    # the joint's constant-rate turn (0 Hz content plus a ramp) is kept; every rotation stays a unit quaternion
+    np.testing.assert_allclose(np.linalg.norm(f.rotations, axis=-1), 1.0, atol=1e-12)
+    assert np.max(quat.angle_between(f.rotations[inner, 1], m.rotations[inner, 1])) < 1e-3
+    assert f.meta["pose_cutoff_hz"] == 8.0 and f.n_frames == m.n_frames and f.fps == fps
+
+
+def test_make_take_filters_the_poses_it_trains_on_not_the_truth_nor_the_sensors(shared_data):
+    from sparsemocap.eval.takes import make_take
+    from sparsemocap.sensors.filters import lowpass_motion
+
+    raw = make_take("02_01", category="walking", seed=1, data_root=shared_data, frames=240)
+    smooth = make_take("02_01", category="walking", seed=1, data_root=shared_data, frames=240, pose_cutoff_hz=8.0)
+    np.testing.assert_array_equal(smooth.canonical, raw.canonical)
+    np.testing.assert_array_equal(smooth.truth.rotations, raw.truth.rotations)
+    np.testing.assert_array_equal(smooth.sensors, raw.sensors)
+    expected = lowpass_motion(raw.truth, 8.0)  # the truth is the motion at the model rate, as captured
+    np.testing.assert_allclose(smooth.take.rotations, expected.rotations, atol=1e-12)
+    np.testing.assert_allclose(smooth.take.root_translation, expected.root_translation, atol=1e-12)
+    assert not np.allclose(smooth.take.rotations, raw.take.rotations, atol=1e-4)
+    assert smooth.info["pose_cutoff_hz"] == 8.0 and "pose_cutoff_hz" not in raw.info
