@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
-from sparsemocap.motion import quat
+from sparsemocap.motion import Motion, quat
 
 #: Default cut-off (Hz) of the position low-pass; see docs/sensors.md.
 DEFAULT_POSITION_CUTOFF_HZ = 8.0
@@ -82,9 +82,9 @@ def lowpass_motion(motion, cutoff_hz: float | None, order: int = DEFAULT_ORDER):
     database's poses cleaned of marker jitter as the virtual sensors' trajectories are. ``None``: unchanged."""
     if cutoff_hz is None:
         return motion
-    return motion._with(root_translation=lowpass(motion.root_translation, motion.fps, cutoff_hz, order),
-                        rotations=smooth_quaternions(motion.rotations, motion.fps, cutoff_hz, order),
-                        pose_cutoff_hz=float(cutoff_hz))
+    return Motion(motion.skeleton, lowpass(motion.root_translation, motion.fps, cutoff_hz, order),
+                  smooth_quaternions(motion.rotations, motion.fps, cutoff_hz, order), motion.fps, name=motion.name,
+                  source=motion.source, meta={**motion.meta, "pose_cutoff_hz": float(cutoff_hz)})
 
 
 def second_derivative(x: np.ndarray, fps: float) -> np.ndarray:
