@@ -345,9 +345,10 @@ def _fit(name, params, takes):
 
 
 # Parameters read only when decoding (the blender's heading leak and its source, the playback timing, the length of
-# the junction between consecutive observations' frames, how late a decision is played): candidates that differ only in these share one fit, which
-# makes a heading_tau grid almost free for the slow-to-fit baselines (polynomial). tests/eval/test_fit_sharing.py checks
-# on a real take that fit-then-set equals fitting with the value. (ours's fitted action graph keeps the first fit's
+# the junction between consecutive observations' frames, how late a decision is played): candidates that differ only
+# in these share one fit, which makes a heading_tau grid almost free for the slow-to-fit baselines (polynomial).
+# tests/eval/test_fit_sharing.py checks on a real take that fit-then-set equals fitting with the value, and that a
+# candidate leaving one out gets the estimator's default. (ours's fitted action graph keeps the first fit's
 # transition_frames for ActionGraph.transition, which draws an edge's transition and is not used to decode.)
 DECODE_ONLY = ("heading_tau", "heading_source", "heading_sites", "playback", "transition_frames", "decision_lag")
 
@@ -818,8 +819,10 @@ def fit_and_test(name: str, train: list[EvalTake], tests: dict, cfg: dict, valid
                 lab = chosen[key]
                 params = next(p for c, _, p in cands[mname] if c == lab)
                 s, sec, _ = run(label, mname, lab, params, test)
-                row = _row(label, key, s, sec, F, note if key == mname else (note + " " if note else "") + f"= {mname}[{lab}]")
-                (result.rows if key == mname else thesis_rows).append(row)
+                if key == mname:
+                    result.rows.append(_row(label, key, s, sec, F, note))
+                else:  # the note names the candidate the thesis-form row is
+                    thesis_rows.append(_row(label, key, s, sec, F, " ".join(filter(None, (note, f"= {mname}[{lab}]")))))
         t0 = time.perf_counter()
         truth_rest = canonical_rest(test.truth.skeleton)
         mp = mean_pose(train_canon, F)

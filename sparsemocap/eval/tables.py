@@ -11,8 +11,8 @@ import numpy as np
 
 from .protocol import COLUMNS, THESIS_FORM
 
-__all__ = ["write_csv", "write_markdown", "margins", "BASELINE_NAMES", "THESIS_BASELINE_NAMES", "margin_interval", "write_selection", "seed_spread",
-           "category_rows", "category_table", "write_categories"]
+__all__ = ["write_csv", "write_markdown", "margins", "BASELINE_NAMES", "THESIS_BASELINE_NAMES", "margin_interval",
+           "write_selection", "seed_spread", "category_rows", "category_table", "write_categories"]
 
 BASELINE_NAMES = ("knn", "pca", "lda", "polynomial")
 # the same methods as thesis §4 defines them, none of ours's add-ons (protocol.thesis_form)
