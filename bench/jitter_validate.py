@@ -7,9 +7,15 @@ jitter relative to the truth), under:
 
 - the junction as it is (the offset decays linearly over `transition_frames`, 8 as chosen);
 - the junction's offset decaying along a smooth cubic, (1 − u)²(1 + 2u), zero slope at both ends, instead;
+- the junction a critically damped spring matching pose and angular velocity (`junction_tau`, the estimators'
+  own option), time constants 0.035 and 0.06 s (2.1 and 3.6 frames at 60 fps);
 - a causal first-order low-pass of the output's canonical positions, time constant 1, 2, 3 and 5 frames;
 - a causal alpha-beta (position and velocity) filter of them, α 0.7, 0.5, 0.35, 0.25, β = α² / (2 − α)
   (Benedict–Bordner), which follows a constant velocity without lag.
+
+A second table places the jitter in the hop: the mean third difference starting at each place in an
+observation's frames, relative to the truth's mean (the differences starting at the hop's last three places span
+the junction into the next observation's first frame).
 
 The filters act on positions, what the jitter metric measures; a player would filter rotations, with the same
 latency (the first-order filter lags by its time constant). Writes bench/results/jitter_validate.md;
@@ -17,6 +23,7 @@ docs/results.md, "What to try next", item 11.
 """
 from __future__ import annotations
 
+import copy
 import sys
 
 import numpy as np
@@ -25,12 +32,14 @@ import sparsemocap.model.blend as blend
 from sparsemocap.eval import protocol as P
 from sparsemocap.eval.config import load_eval_config
 from sparsemocap.eval.methods import reconstruct_canonical
+from sparsemocap.eval.metrics import jitter
 from sparsemocap.motion.retarget import canonical_rest
 
 from _study import ours_as_chosen, selection_arg, write_results
 
 LOW_PASS_FRAMES = (1, 2, 3, 5)
 ALPHAS = (0.7, 0.5, 0.35, 0.25)
+SPRING_TAUS_S = (0.035, 0.06)
 
 
 def smooth_offset_weights(n_frames: int, transition_frames: int) -> np.ndarray:
@@ -61,42 +70,64 @@ def alpha_beta(x: np.ndarray, alpha: float) -> np.ndarray:
     return y
 
 
+def jitter_by_hop_place(pred: np.ndarray, truth: np.ndarray, length: int, hop: int) -> np.ndarray:
+    """Mean third difference of ``pred`` starting at each place in an observation's frames, / the truth's mean.
+
+    The stream's first observation emits ``length`` frames, each later one ``hop``: frame f is at place
+    (f − length) mod hop.
+    """
+    jp, jt = jitter(pred), jitter(truth)
+    place = (np.arange(len(jp)) - length) % hop
+    return np.array([jp[place == k].mean() for k in range(hop)]) / jt.mean()
+
+
 def main(argv) -> int:
     chosen = selection_arg(argv, "jitter_validate.py")
     if chosen is None:
         return 2
     cfg = load_eval_config()
     sh, fps = cfg["heading_alignment"], cfg["rate"]
-    settings = ([("as chosen", None)] + [("smooth junction", None)]
-                + [(f"low-pass {f} frames", lambda c, f=f: low_pass(c, f)) for f in LOW_PASS_FRAMES]
-                + [(f"alpha-beta α {a}", lambda c, a=a: alpha_beta(c, a)) for a in ALPHAS])
+    # (label, output filter, decode-only parameters set on the fitted estimator)
+    settings = ([("as chosen", None, {}), ("smooth junction", None, {})]
+                + [(f"spring junction τ {t} s", None, {"junction_tau": t}) for t in SPRING_TAUS_S]
+                + [(f"low-pass {f} frames", lambda c, f=f: low_pass(c, f), {}) for f in LOW_PASS_FRAMES]
+                + [(f"alpha-beta α {a}", lambda c, a=a: alpha_beta(c, a), {}) for a in ALPHAS])
     lines = ["# Output jitter on the validation folds (training data only)", "",
              f"`python bench/jitter_validate.py {argv[0]}`: ours as chosen, mean over the validation takes of RMS / "
              "heading-free RMS (cm) and of the jitter ratio (its largest over the takes in brackets).", "",
              "| model | setting | RMS | heading-free | jitter × (max) |", "|---|---|---:|---:|---:|"]
+    by_place = ["", "## Where in the hop (ours as chosen and the springs)", "",
+                "Mean over the validation takes of the mean third difference starting at each place in an "
+                "observation's frames / the truth's mean (canonical joints, root-relative).", "",
+                "| model | setting | place 0 | 1 | 2 | 3 | 4 |", "|---|---|---:|---:|---:|---:|---:|"]
     linear = blend.transition_offset_weights
     for m, train, folds in P.single_motion_validation_folds(cfg):
         params = ours_as_chosen(cfg, m, chosen)
         skeleton = P._ref_skeleton(train)
         pred_rest = canonical_rest(skeleton)
         fits = [P._fit("ours", params, tr) for tr, _ in folds]
-        for label, post in settings:
+        for label, post, decode in settings:
             blend.transition_offset_weights = smooth_offset_weights if label == "smooth junction" else linear
-            scores = []
+            scores, places = [], []
             try:
-                for est, (_, va) in zip(fits, folds):
+                for fitted, (_, va) in zip(fits, folds):
+                    est = copy.copy(fitted).set_params(**decode)  # decode-only: the same fit
                     for v in va:
                         c = reconstruct_canonical(est, v.sensors, skeleton, fps).canonical
                         s = P.score(c if post is None else post(c), v.canonical, pred_rest,
                                     canonical_rest(v.truth.skeleton), sh)
                         scores.append((s["rms_cm"], s["rms_heading_free_cm"], s["jitter_ratio"]))
+                        places.append(jitter_by_hop_place(c, v.canonical, est.length, est.hop_))
             finally:
                 blend.transition_offset_weights = linear
             a = np.array(scores)
             lines.append(f"| {m['name']} | {label} | {a[:, 0].mean():.3f} | {a[:, 1].mean():.3f} | "
                          f"{a[:, 2].mean():.2f} ({a[:, 2].max():.2f}) |")
             print(lines[-1], flush=True)
-    write_results("jitter_validate.md", lines)
+            if label == "as chosen" or decode:
+                by_place.append(f"| {m['name']} | {label} | " + " | ".join(f"{x:.2f}" for x in np.mean(places, 0))
+                                + " |")
+    write_results("jitter_validate.md", lines + by_place)
     return 0
 
 

@@ -105,6 +105,15 @@ methods:
       feature-lag: {emission: feature, start: uniform, threshold: 0.5, feature_scale: 0.5, heading_tau: 0.1,
                     heading_source: gyro, playback: aligned, transition_jump: 0.5, single_path_radius: [1.0, 1.5],
                     transition_frames: [4, 8], decision_lag: 1}
+      # feature-lag whose junction is a critically damped spring matching pose and angular velocity (junction_tau,
+      # s; inertialization, sparsemocap/model/blend.py spring_offsets) instead of the linear 4- or 8-frame decay:
+      # the junction's change of speed is what the jitter metric sees. tau in {0.035, 0.06} s (2.1 and 3.6 frames):
+      # the two values measured on the validation folds alone (bench/jitter_validate.py, bench/results/
+      # jitter_validate.md; docs/results.md "Why this selection", item 10). Decode-only; offered to every
+      # baseline's aligned family and the polynomial's gyro family, and to the mixed model's feature-filter-lag.
+      feature-spring: {emission: feature, start: uniform, threshold: 0.5, feature_scale: 0.5, heading_tau: 0.1,
+                       heading_source: gyro, playback: aligned, transition_jump: 0.5, single_path_radius: [1.0, 1.5],
+                       junction_tau: [0.035, 0.06], decision_lag: 1}
   # lists are candidates, chosen on training data like ours. heading_tau (s) is the same heading leak as
   # ours's blender offers (null = none, the thesis): post-processing any clip player can use, so it is
   # offered to every baseline too (docs/results.md: "Fairness"), with the same values as ours: toward the
@@ -129,23 +138,29 @@ methods:
   # each retrieved clip (KNN: each of its k windows) is aligned to the observed window to a fraction of a
   # frame and played along its training take at the rate the nearest clip's alignment implies (0.5-2x),
   # with ours's feature-aligned heading grid. The polynomial predicts frames, not clips: nothing to re-time.
+  # junction_tau in {0.035, 0.06} s (the spring junction, see ours's feature-spring) in the same families as the
+  # junction length, in place of transition_frames (which the spring does not read)
   knn:
     - {k: [1, 3], heading_tau: [null, 0.25, 1.0]}
     - {k: [1, 3], heading_tau: [0.001, 0.1, 1.0, null], heading_source: gyro}
     - {k: [1, 3], heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, playback: aligned, transition_frames: [4, 8]}
+    - {k: [1, 3], heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, playback: aligned, junction_tau: [0.035, 0.06]}
   pca:
     - {heading_tau: [null, 0.25, 1.0]}
     - {heading_tau: [0.001, 0.1, 1.0, null], heading_source: gyro}
     - {heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, playback: aligned, transition_frames: [4, 8]}
+    - {heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, playback: aligned, junction_tau: [0.035, 0.06]}
   lda:
     - {heading_tau: [null, 0.25, 1.0]}
     - {heading_tau: [0.001, 0.1, 1.0, null], heading_source: gyro}
     - {heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, playback: aligned, transition_frames: [4, 8]}
+    - {heading_tau: [0.001, 0.1, 1.0], heading_source: gyro, playback: aligned, junction_tau: [0.035, 0.06]}
   # polynomial degree 1 only: degree 2 never won validation (pooled 0.717 vs 0.681; mixed 10.9 vs 9.1 cm)
   # in this grid's development runs nor in the previous run; dropped for time
   polynomial:
     - {degree: 1, ridge: 1.0, heading_tau: [null, 0.25, 1.0]}
     - {degree: 1, ridge: 1.0, heading_tau: [0.001, 0.1, 1.0, null], heading_source: gyro, transition_frames: [4, 8]}
+    - {degree: 1, ridge: 1.0, heading_tau: [0.001, 0.1, 1.0, null], heading_source: gyro, junction_tau: [0.035, 0.06]}
   mean-pose: {}
   oracle: {}
 
@@ -202,6 +217,12 @@ mixed:
                          heading_source: gyro, category_source: filter, category_dwell: 2.0, category_scale: 2.0,
                          category_confidence: 0.5, category_bonus: 30.0, playback: aligned, transition_frames: 8,
                          decision_lag: 1}
+    # feature-filter-lag at tau 1 s (its family's choice in the previous run) with the spring junction of the
+    # single-motion feature-spring, junction_tau in {0.035, 0.06} s
+    feature-filter-spring: {emission: feature, start: uniform, threshold: 0.6, feature_scale: 0.5, heading_tau: 1.0,
+                            heading_source: gyro, category_source: filter, category_dwell: 2.0, category_scale: 2.0,
+                            category_confidence: 0.5, category_bonus: 30.0, playback: aligned,
+                            junction_tau: [0.035, 0.06], decision_lag: 1}
 
 # Mocap frames dropped at the start of a trial (after a BVH's frame-0 reference pose): the two BVH
 # conversions jump in their first frames (over 20 g of ideal acceleration in frames 2-7).

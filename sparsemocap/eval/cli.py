@@ -70,6 +70,7 @@ def train_models(cfg: dict, progress=None) -> tuple[dict, dict]:
     methods : dict of name -> fitted estimator
     provenance : dict (JSON-able): skeleton, sites, rate, trials, seeds, config
     """
+    from sparsemocap.model import SHARED_PARAMS
     from sparsemocap.sensors.dataset import THESIS_CATEGORIES
 
     from .methods import make_method, n_clips_of
@@ -101,7 +102,7 @@ def train_models(cfg: dict, progress=None) -> tuple[dict, dict]:
                                rate=cfg["rate"], data_root=cfg["data_root"], frames=cfg["frames"],
                                pose_cutoff_hz=cfg["pose_cutoff_hz"]))
     model_takes = [t.take for t in takes]
-    shared = {k: cfg["model"][k] for k in ("length", "hop", "transition_frames") if k in cfg["model"]}
+    shared = {k: cfg["model"][k] for k in SHARED_PARAMS if k in cfg["model"]}
     n_clips = n_clips_of(model_takes, cfg["model"].get("length", 10), cfg["model"].get("hop"))
     methods = {}
     for name in cfg["methods"]:

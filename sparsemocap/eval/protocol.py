@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sparsemocap.model import SHARED_PARAMS
 from sparsemocap.motion import load_motion
 from sparsemocap.motion.retarget import canonical_rest, pose_on_skeleton
 
@@ -53,7 +54,6 @@ __all__ = ["score", "MotionResult", "Row", "evaluate", "evaluate_motion", "valid
            "check_frames", "THESIS_FORM", "thesis_form"]
 
 COLUMNS = ["motion", "method", "rms_cm", "rms_heading_free_cm", "mpjpe_cm", "jitter_ratio", "time_s", "frames"]
-_SHARED = ("length", "hop", "transition_frames")
 # a baseline's row as thesis §4 defines the method (``knn:thesis``): chosen among those candidates alone
 THESIS_FORM = ":thesis"
 
@@ -61,9 +61,9 @@ THESIS_FORM = ":thesis"
 def thesis_form(params: dict) -> bool:
     """Whether a baseline candidate is the method as thesis §4 defines it, none of ours's add-ons offered to
     it: no heading leak (the clips' yaw integrated), clips played at the exemplar's speed, and the 4-frame
-    junction of the estimators' default."""
+    linear junction of the estimators' default (no spring)."""
     return (params.get("heading_tau") is None and params.get("playback", "clip") == "clip"
-            and params.get("transition_frames", 4) == 4)
+            and params.get("transition_frames", 4) == 4 and params.get("junction_tau") is None)
 
 
 class Progress:
@@ -258,7 +258,7 @@ def _candidates(cfg, extra_params: dict, variants: dict | None = None) -> dict:
         for g in grid:
             lists = {k: g[k] for k in p if isinstance(p[k], list)}
             out["ours"].append((f"{v}[{_label(lists)}]" if lists else v, "ours", {**base, **g}))
-    shared = {k: base[k] for k in _SHARED if k in base}
+    shared = {k: base[k] for k in SHARED_PARAMS if k in base}
     for name in BASELINES:
         spec = cfg["methods"][name]
         grids = spec if isinstance(spec, list) else [spec]  # a list of mappings: the union of their grids
@@ -345,12 +345,14 @@ def _fit(name, params, takes):
 
 
 # Parameters read only when decoding (the blender's heading leak and its source, the playback timing, the length of
-# the junction between consecutive observations' frames, how late a decision is played): candidates that differ only
-# in these share one fit, which makes a heading_tau grid almost free for the slow-to-fit baselines (polynomial).
+# the junction between consecutive observations' frames and its spring, how late a decision is played): candidates
+# that differ only in these share one fit, which makes a heading_tau grid almost free for the slow-to-fit baselines
+# (polynomial).
 # tests/eval/test_fit_sharing.py checks on a real take that fit-then-set equals fitting with the value, and that a
 # candidate leaving one out gets the estimator's default. (ours's fitted action graph keeps the first fit's
 # transition_frames for ActionGraph.transition, which draws an edge's transition and is not used to decode.)
-DECODE_ONLY = ("heading_tau", "heading_source", "heading_sites", "playback", "transition_frames", "decision_lag")
+DECODE_ONLY = ("heading_tau", "heading_source", "heading_sites", "playback", "transition_frames", "junction_tau",
+               "decision_lag")
 
 
 class _FitCache:

@@ -5,7 +5,7 @@ them together. See each module's docstring for the thesis equation it implements
 """
 
 from .artifact import ArtifactError, load_model, save_model
-from .baselines import KNNBaseline, LDABaseline, PCABaseline, PolynomialBaseline
+from .baselines import SHARED_PARAMS, KNNBaseline, LDABaseline, PCABaseline, PolynomialBaseline
 from .blend import Blender
 from .category import CategoryDetector, limb_variation, limb_variation_shares
 from .clips import Clips, Take, make_clips, sensor_windows
@@ -18,7 +18,7 @@ from .reduce import SensorPCA
 
 __all__ = [
     "ArtifactError", "load_model", "save_model",
-    "KNNBaseline", "LDABaseline", "PCABaseline", "PolynomialBaseline",
+    "KNNBaseline", "LDABaseline", "PCABaseline", "PolynomialBaseline", "SHARED_PARAMS",
     "Blender", "CategoryDetector", "limb_variation", "limb_variation_shares",
     "Clips", "Take", "make_clips", "sensor_windows",
     "ClipKMeans", "ClusterLDA", "DecodedPaths", "WindowedViterbi", "select_paths",

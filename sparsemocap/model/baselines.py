@@ -39,14 +39,18 @@ from sklearn.preprocessing import PolynomialFeatures
 
 from ..motion import quat
 from ._base import BaseEstimator, Integral, Interval, Real, StrOptions, check_is_fitted
-from .blend import AlignedBlender, Blender, PlaybackClock, TakeFrames, WindowFeatures, path_frames, root_motion
+from .blend import (AlignedBlender, Blender, PlaybackClock, TakeFrames, WindowFeatures, junction_tau_frames, path_frames,
+                    root_motion)
 from .clips import Clips, make_clips
 from .cluster import ClipKMeans, ClusterLDA
 from .heading import YawRateTracker, site_weights
 from .pipeline import run_stream
 from .reduce import SensorPCA
 
-__all__ = ["KNNBaseline", "PCABaseline", "LDABaseline", "PolynomialBaseline"]
+__all__ = ["KNNBaseline", "PCABaseline", "LDABaseline", "PolynomialBaseline", "SHARED_PARAMS"]
+
+# parameters of ours that every baseline has too, with the same meaning: a model config's value is given to them all
+SHARED_PARAMS = ("length", "hop", "transition_frames", "junction_tau")
 
 
 def _clips_of(takes, length, hop) -> Clips:
@@ -102,14 +106,16 @@ class _ClipDecoder(_SensedHeading):
             self.blender = AlignedBlender(c.rotations, c.root_translation, method.hop_, method.transition_frames, tau,
                                           take=c.take, start=c.start,
                                           take_rotations=TakeFrames(c.rotations, c.take, c.start),
-                                          take_root=TakeFrames(c.root_translation, c.take, c.start))
+                                          take_root=TakeFrames(c.root_translation, c.take, c.start),
+                                          junction_tau=junction_tau_frames(method))
             self.clock = PlaybackClock(method.length, method.hop_)
             self._take_sensors = TakeFrames(c.sensors, c.take, c.start)
             # the candidates' features once per decoder (KNN's raw windows: none to precompute)
             self._window_features = WindowFeatures(self._take_sensors,
                                                    None if method._align_raw else method._alignment_features)
         else:
-            self.blender = Blender(c.rotations, c.root_translation, method.hop_, method.transition_frames, tau)
+            self.blender = Blender(c.rotations, c.root_translation, method.hop_, method.transition_frames, tau,
+                                   junction_tau_frames(method))
         self._init_heading(method)
 
     def reset(self):
@@ -142,6 +148,7 @@ class _Baseline(BaseEstimator):
         "hop": [Interval(Integral, 1, None, closed="left"), None],
         "transition_frames": [Interval(Integral, 0, None, closed="left")],
         "heading_tau": [Interval(Real, 0, None, closed="neither"), None],
+        "junction_tau": [Interval(Real, 0, None, closed="neither"), None],
         "heading_source": [StrOptions({"start", "gyro"})],
         "heading_sites": [StrOptions({"ankles", "wrists", "all"})],
     }
@@ -171,7 +178,7 @@ class KNNBaseline(_Baseline):
     Parameters
     ----------
     k : int, default=5
-    length, hop, transition_frames, heading_tau, heading_source, heading_sites :
+    length, hop, transition_frames, heading_tau, heading_source, heading_sites, junction_tau :
         As :class:`~sparsemocap.model.pipeline.ReconstructionModel` (all baselines).
     playback : {"clip", "aligned"}, default="clip"
         As :class:`~sparsemocap.model.pipeline.ReconstructionModel` (KNN, PCA, LDA); KNN
@@ -182,8 +189,9 @@ class KNNBaseline(_Baseline):
     _align_raw = True
 
     def __init__(self, k=5, length=10, hop=None, transition_frames=4, heading_tau=None, heading_source="start",
-                 heading_sites="ankles", playback="clip"):
+                 heading_sites="ankles", playback="clip", junction_tau=None):
         self.k = k
+        self.junction_tau = junction_tau
         self.length = length
         self.hop = hop
         self.transition_frames = transition_frames
@@ -238,8 +246,9 @@ class PCABaseline(_Baseline):
     }
 
     def __init__(self, variance=0.99, accel_weight=1.0, gyro_weight=1.0, length=10, hop=None, transition_frames=4,
-                 heading_tau=None, heading_source="start", heading_sites="ankles", playback="clip"):
+                 heading_tau=None, heading_source="start", heading_sites="ankles", playback="clip", junction_tau=None):
         self.variance = variance
+        self.junction_tau = junction_tau
         self.accel_weight = accel_weight
         self.gyro_weight = gyro_weight
         self.length = length
@@ -292,9 +301,9 @@ class LDABaseline(PCABaseline):
 
     def __init__(self, n_clusters=10, shrinkage=1e-3, variance=0.99, accel_weight=1.0, gyro_weight=1.0,
                  length=10, hop=None, transition_frames=4, random_state=0, heading_tau=None, heading_source="start",
-                 heading_sites="ankles", playback="clip"):
+                 heading_sites="ankles", playback="clip", junction_tau=None):
         super().__init__(variance, accel_weight, gyro_weight, length, hop, transition_frames, heading_tau,
-                         heading_source, heading_sites, playback)
+                         heading_source, heading_sites, playback, junction_tau)
         self.n_clusters = n_clusters
         self.shrinkage = shrinkage
         self.random_state = random_state
@@ -320,7 +329,7 @@ class _PolyDecoder(_SensedHeading):
         D = method.length
         # the blender only integrates here; its clip tables are unused
         self.blender = Blender(np.tile(quat.identity((1, D, J)), (1, 1, 1, 1)), np.zeros((1, D, 3)),
-                               method.hop_, method.transition_frames, _tau_frames(method))
+                               method.hop_, method.transition_frames, _tau_frames(method), junction_tau_frames(method))
         self._init_heading(method)
 
     def reset(self):
@@ -395,8 +404,9 @@ class PolynomialBaseline(_Baseline):
     }
 
     def __init__(self, degree=2, ridge=0.0, variance=0.99, length=10, hop=None, transition_frames=4, heading_tau=None,
-                 heading_source="start", heading_sites="ankles"):
+                 heading_source="start", heading_sites="ankles", junction_tau=None):
         self.degree = degree
+        self.junction_tau = junction_tau
         self.ridge = ridge
         self.variance = variance
         self.length = length

@@ -33,6 +33,15 @@ last, decaying to identity — the action graph's generated transition
 it also covers changes of the kept path set. When the clips do continue the
 output (natural successors) the offset is the identity and playback is exact.
 
+That offset keeps the pose continuous but not its speed: where the new clips move
+at another speed than the output did, the third difference (the jitter metric)
+sees the change at the junction. With ``junction_tau`` the offset is instead a
+critically damped spring (inertialization): it starts at the pose difference and
+at the difference between the output's last angular velocity and the new clips'
+(:func:`spring_offsets`) and decays with time constant τ frames, so pose and
+speed are both continuous across the junction. The spring is memoryless, so a
+junction that continues the previous one's decay sees no kink from the restart.
+
 Timing
 ------
 :class:`Blender` plays clips at their own speed (the thesis). :class:`AlignedBlender`
@@ -61,8 +70,41 @@ import numpy as np
 from ..motion import quat
 from .graph import transition_offset_weights
 
-__all__ = ["Blender", "root_motion", "AlignedBlender", "PlaybackClock", "TakeFrames", "phase_offsets",
+__all__ = ["Blender", "spring_offsets", "junction_tau_frames", "root_motion", "AlignedBlender", "PlaybackClock", "TakeFrames", "phase_offsets",
            "fractional_nearest", "path_frames", "WindowFeatures", "nearest_on_polylines"]
+
+def spring_offsets(offset: np.ndarray, velocity: np.ndarray, tau: float, n_frames: int) -> np.ndarray:
+    """A critically damped spring's offsets at frames 1 … n_frames (the junction's inertialization).
+
+    x(t) = (x₀ + (v₀ + x₀/τ)·t)·e^(−t/τ): x(0) = x₀, x'(0) = v₀, no overshoot for v₀ = 0.
+
+    Parameters
+    ----------
+    offset, velocity : ndarray of shape (..., 3)
+        x₀ (rotation vectors, rad) and v₀ (rad per frame) at frame 0.
+    tau : float
+        Time constant, frames (> 0).
+    n_frames : int
+
+    Returns
+    -------
+    ndarray of shape (n_frames, ..., 3)
+    """
+    x0, v0 = np.asarray(offset, float), np.asarray(velocity, float)
+    t = np.arange(1, n_frames + 1, dtype=float).reshape((-1,) + (1,) * x0.ndim)
+    return (x0 + (v0 + x0 / tau) * t) * np.exp(-t / tau)
+
+
+def junction_tau_frames(method) -> float | None:
+    """A fitted method's ``junction_tau`` (s) in frames of its clips; None when unset (artifacts from before it)."""
+    tau = getattr(method, "junction_tau", None)
+    return None if tau is None else tau * method.clips_.fps
+
+
+def _angular_step(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rotation vector (rad) of b·a⁻¹: the per-joint angular velocity from pose a to pose b, in the offsets' frame."""
+    return quat.to_rotvec(quat.mul(b, quat.conj(a)))
+
 
 def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2 * np.pi) - np.pi
@@ -114,13 +156,18 @@ class Blender:
     hop : int
         Frames output per observation.
     transition_frames : int, default=4
+        Frames over which a junction's pose offset decays linearly (module notes).
     heading_tau : float or None, default=None
         Time constant (frames) with which the integrated heading returns to the
         start heading; None integrates without correction (the thesis).
+    junction_tau : float or None, default=None
+        Frames; the junction's offset is a critically damped spring with this time
+        constant, matching pose and angular velocity (:func:`spring_offsets`),
+        instead of the linear decay over ``transition_frames``.
     """
 
     def __init__(self, rotations: np.ndarray, root_translation: np.ndarray, hop: int, transition_frames: int = 4,
-                 heading_tau: float | None = None):
+                 heading_tau: float | None = None, junction_tau: float | None = None):
         self.rotations = np.asarray(rotations, float)
         n, D, J, _ = self.rotations.shape
         if not 1 <= hop < D:
@@ -130,6 +177,9 @@ class Blender:
         if heading_tau is not None and not heading_tau > 0:
             raise ValueError(f"heading_tau must be > 0 frames or None, got {heading_tau}")
         self.heading_tau = heading_tau
+        if junction_tau is not None and not junction_tau > 0:
+            raise ValueError(f"junction_tau must be > 0 frames or None, got {junction_tau}")
+        self.junction_tau = junction_tau
         self.rest, self.dheading, self.step_xz, self.height = root_motion(self.rotations, np.asarray(root_translation, float))
         self._first_yaw = quat.yaw(self.rotations[:, :, 0])
         self._root_start = np.asarray(root_translation, float)
@@ -142,6 +192,7 @@ class Blender:
         self._heading = heading
         self._heading_ref = None  # start heading the leak returns to (heading_tau)
         self._last = None  # last output local pose (J, 4), root as rest rotation
+        self._before_last = None  # the output pose before it (None: no speed to match yet)
         self._last_root = None
 
     def _blend(self, states: np.ndarray, w: np.ndarray, start: int):
@@ -237,10 +288,14 @@ class Blender:
             # offset from the pose the clips expect before the played frames to the
             # pose shown last: the generated transition, decaying to identity
             offset = quat.mul(self._last, quat.conj(pose[0]))
-            decay = self._decay(len(pose) - 1)
-            if len(decay):
-                # slerp(identity, offset, decay) for the k decaying frames: the arc once per joint
-                pose[1 : len(decay) + 1] = quat.mul(quat.slerp_from_identity(offset, decay), pose[1 : len(decay) + 1])
+            if self.junction_tau is not None:
+                self._spring(pose, offset)
+            else:
+                decay = self._decay(len(pose) - 1)
+                if len(decay):
+                    # slerp(identity, offset, decay) for the k decaying frames: the arc once per joint
+                    pose[1 : len(decay) + 1] = quat.mul(quat.slerp_from_identity(offset, decay),
+                                                        pose[1 : len(decay) + 1])
         # integrate: heading_t = heading_{t-1} + dh_t; pos_t = pos_{t-1} + R(heading_{t-1}) step_t
         heads = self._integrate_heading(head, np.asarray(dheading, float), sensed_dheading)
         yaw_q = quat.from_yaw(heads)  # elementwise: row t is the heading of frame t
@@ -252,11 +307,29 @@ class Blender:
         positions[:, 1] = height
         emit_from = 0 if (first and prefix) else 1
         self._pos, self._heading = positions[-1].copy(), float(heads[-1])
+        self._before_last = pose[-2].copy() if len(pose) > 1 else self._last
         self._last = pose[-1].copy()  # root as rest rotation, before the heading is put on below
         self._last_root = positions[-1].copy()
         pose[:, 0] = quat.mul_yaw(yaw_q, pose[:, 0])
         self._last_rot = pose[-1]
         return pose[emit_from:], positions[emit_from:]
+
+    def _spring(self, pose: np.ndarray, offset: np.ndarray) -> None:
+        """Put the junction's spring offset (:func:`spring_offsets`) on ``pose[1:]`` in place.
+
+        The velocity to match is the output's last step (before last → last) less the new
+        clips' step into their frame 0, which they do not hold: extrapolated linearly from
+        their next two steps, so a constant angular acceleration passes unchanged.
+        """
+        if self._before_last is None or len(pose) < 2:
+            velocity = np.zeros(offset.shape[:-1] + (3,))
+        else:
+            ahead = _angular_step(pose[0], pose[1])
+            if len(pose) > 2:
+                ahead = 2.0 * ahead - _angular_step(pose[1], pose[2])
+            velocity = _angular_step(self._before_last, self._last) - ahead
+        x = spring_offsets(quat.to_rotvec(offset), velocity, self.junction_tau, len(pose) - 1)
+        pose[1:] = quat.mul(quat.from_rotvec(x), pose[1:])
 
     def _decay(self, n_frames: int) -> np.ndarray:
         """Cached nonzero head (k, 1) of :func:`transition_offset_weights` (the same few frame counts every step)."""
@@ -304,6 +377,7 @@ class Blender:
         if self._last is None:
             raise RuntimeError("hold() before any step(): there is no pose to hold")
         k = self.hop if n_frames is None else n_frames
+        self._before_last = self._last.copy()  # the held pose does not move
         return np.repeat(self._last_rot[None], k, 0), np.repeat(self._last_root[None], k, 0)
 
 
@@ -723,7 +797,7 @@ class AlignedBlender(Blender):
 
     Parameters
     ----------
-    rotations, root_translation, hop, transition_frames, heading_tau :
+    rotations, root_translation, hop, transition_frames, heading_tau, junction_tau :
         As :class:`Blender` (the states' clips).
     take, start : ndarray of shape (n,)
         Take and first take frame of each state's clip.
@@ -734,8 +808,8 @@ class AlignedBlender(Blender):
     """
 
     def __init__(self, rotations, root_translation, hop, transition_frames=4, heading_tau=None, *, take, start,
-                 take_rotations: TakeFrames, take_root: TakeFrames):
-        super().__init__(rotations, root_translation, hop, transition_frames, heading_tau)
+                 take_rotations: TakeFrames, take_root: TakeFrames, junction_tau=None):
+        super().__init__(rotations, root_translation, hop, transition_frames, heading_tau, junction_tau)
         self.take = np.asarray(take, dtype=np.int64)
         self.start = np.asarray(start, dtype=np.int64)
         self.take_rotations = take_rotations

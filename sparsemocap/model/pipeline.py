@@ -15,7 +15,7 @@ from collections import deque
 import numpy as np
 
 from ._base import BaseEstimator, Integral, Interval, Real, StrOptions, check_is_fitted
-from .blend import AlignedBlender, Blender, PlaybackClock, TakeFrames, WindowFeatures, path_frames
+from .blend import AlignedBlender, Blender, PlaybackClock, TakeFrames, WindowFeatures, junction_tau_frames, path_frames
 from .category import CategoryDetector, CategoryFilter, FeatureCategoryVote, limb_variation, switch_probability
 from .clips import Clips, Take, make_clips, sensor_windows
 from .cluster import ClipKMeans, ClusterLDA
@@ -172,6 +172,12 @@ class ReconstructionModel(BaseEstimator):
         s; the blended heading returns to the start heading with this time
         constant (:class:`Blender`); None integrates the clips' yaw changes
         uncorrected (the thesis).
+    junction_tau : float or None, default=None
+        s; the junction between consecutive observations' frames is a
+        critically damped spring with this time constant, matching the pose
+        and its angular velocity (:func:`~sparsemocap.model.blend.spring_offsets`),
+        instead of the pose offset decaying linearly over ``transition_frames``
+        (None). Decoding is the same; only how the played frames join.
     heading_source : {"start", "gyro"}, default="start"
         What the heading leaks back to: the stream's start heading, or the
         heading sensed by the gyros (:mod:`sparsemocap.model.heading`: the
@@ -294,6 +300,7 @@ class ReconstructionModel(BaseEstimator):
         "max_out_degree": [Interval(Integral, 1, None, closed="left")],
         "transition_frames": [Interval(Integral, 0, None, closed="left")],
         "heading_tau": [Interval(Real, 0, None, closed="neither"), None],
+        "junction_tau": [Interval(Real, 0, None, closed="neither"), None],
         "heading_source": [StrOptions({"start", "gyro"})],
         "heading_sites": [StrOptions({"ankles", "wrists", "all"})],
         "playback": [StrOptions({"clip", "aligned"})],
@@ -331,7 +338,7 @@ class ReconstructionModel(BaseEstimator):
                  heading_tau=None, feature_scale=1.0, feature_history=0, category_source="variation",
                  category_neighbors=5, category_memory=6, category_switch=0.0, heading_source="start",
                  heading_sites="ankles", category_dwell=2.0, category_scale=2.0, category_confidence=0.5,
-                 playback="clip", transition_jump=None, single_path_radius=None, decision_lag=0):
+                 playback="clip", transition_jump=None, single_path_radius=None, decision_lag=0, junction_tau=None):
         self.length = length
         self.hop = hop
         self.variance = variance
@@ -372,6 +379,7 @@ class ReconstructionModel(BaseEstimator):
         self.transition_jump = transition_jump
         self.single_path_radius = single_path_radius
         self.decision_lag = decision_lag
+        self.junction_tau = junction_tau
 
     @classmethod
     def from_config(cls, config: dict, where: str = "config") -> "ReconstructionModel":
@@ -511,13 +519,14 @@ class ReconstructionModel(BaseEstimator):
         check_is_fitted(self)
         nodes = self.graph_.nodes_
         tau = None if self.heading_tau is None else self.heading_tau * self.clips_.fps
+        junction = junction_tau_frames(self)
         c = self.clips_
         if getattr(self, "playback", "clip") == "aligned":
             return AlignedBlender(c.rotations[nodes], c.root_translation[nodes], self.hop_, self.transition_frames, tau,
                                   take=c.take[nodes], start=c.start[nodes],
                                   take_rotations=TakeFrames(c.rotations, c.take, c.start),
-                                  take_root=TakeFrames(c.root_translation, c.take, c.start))
-        return Blender(c.rotations[nodes], c.root_translation[nodes], self.hop_, self.transition_frames, tau)
+                                  take_root=TakeFrames(c.root_translation, c.take, c.start), junction_tau=junction)
+        return Blender(c.rotations[nodes], c.root_translation[nodes], self.hop_, self.transition_frames, tau, junction)
 
     def heading_tracker(self) -> YawRateTracker | None:
         """A fresh gyro :class:`YawRateTracker` when ``heading_source="gyro"`` (with ``heading_tau``), else None."""

@@ -76,7 +76,7 @@ def train_models(trials=("02_01",), *, seed: int = 1, methods=tuple(METHODS), mo
     ours = M.ReconstructionModel(**model_params).fit(takes)
     M.save_model(paths["ours"], ours, prov)
     log(f"  ours: {len(ours.clips_)} clips, {ours.hmm_.n_states_} states")
-    common = {k: model_params[k] for k in ("length", "hop", "transition_frames") if k in model_params}
+    common = {k: model_params[k] for k in M.SHARED_PARAMS if k in model_params}
     for m in methods:
         est = getattr(M, METHODS[m])(**common).fit(takes)
         M.save_model(paths[m], est, prov)

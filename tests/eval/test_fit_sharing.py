@@ -61,6 +61,15 @@ def test_fit_then_set_the_transition_length_equals_fitting_with_it(takes, name, 
     _shares_one_fit(takes, name, params, "transition_frames", 8, 4)
 
 
+@pytest.mark.parametrize("name,params", [
+    ("ours", {**OURS, "playback": "aligned"}),
+    ("knn", {"k": 1, "playback": "aligned"}),
+    ("polynomial", {"degree": 1, "ridge": 1.0}),
+])
+def test_fit_then_set_the_spring_junction_equals_fitting_with_it(takes, name, params):
+    _shares_one_fit(takes, name, params, "junction_tau", 0.06, None)
+
+
 def test_a_bad_decode_time_value_is_still_refused(takes):
     train, _ = takes
     cache = protocol._FitCache()
