@@ -33,6 +33,8 @@ model:
   transition_jump: 0.5     # a path step leaves the action graph with this probability (null: edges only, the thesis)
   single_path_radius: 1.0  # the best path plays alone within this many median template spacings (null: eq. 23 always)
   transition_frames: 8     # frames over which each junction's pose offset decays (thesis-style default 4)
+  junction_tau: null       # s; a number makes each junction a spring matching pose and speed instead (smoother:
+                           # 0.06 halves baseball's jitter for ~1 % RMS; offered, not chosen: docs/results.md)
   decision_lag: 1          # play each observation's clips one observation late, read off the next one's paths
                            # (one hop, 83 ms, more latency live; 0: at once, the thesis)
 

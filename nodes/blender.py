@@ -12,6 +12,11 @@ model : str (required)
     Model artifact.
 method : str, default "ours"
     Written into each pose's ``method`` field.
+junction_tau : float, default -1
+    s; how consecutive observations' frames join: -1 keeps the model's own
+    (``junction_tau`` of ``sparsemocap train``), 0 the pose offset decaying linearly
+    over the model's ``transition_frames``, a positive value a spring of that time
+    constant matching pose and speed (smoother; docs/results.md, "The spring junction").
 
 Topics: subscribes ``paths`` (sparsemocap_msgs/DecodedPaths); publishes ``pose``
 (sparsemocap_msgs/SkeletonPose).
@@ -22,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from sparsemocap.graph.node import Node
+from sparsemocap.graph.params import ParameterError
 from sparsemocap.nodes.feature_extractor import load_node_model
 from sparsemocap.pipeline.messages import DecodedPaths, SkeletonPose, pose_messages, stamp_of
 from sparsemocap.pipeline.realtime import settle_gc
@@ -41,6 +47,12 @@ class BlenderNode(Node):
         super().__init__("blender", options=options)
         model = load_node_model(self)
         self.method = self.declare_parameter("method", "ours", "method name written into each pose")
+        junction = self.declare_parameter("junction_tau", -1.0, "s: the junction's spring (-1: the model's, 0: linear)")
+        if junction != -1:
+            if not junction >= 0:  # NaN too
+                raise ParameterError(f"node '{self.get_fully_qualified_name()}': parameter 'junction_tau': {junction} "
+                                     "is not a time constant >= 0 s (0: the linear junction; or -1: the model's own)")
+            model.set_params(junction_tau=junction or None)
         self.blender = PoseBlender(model)
         self.rate = float(model.clips_.fps)
         self.take_names = list(model.clips_.take_names)

@@ -114,13 +114,38 @@ def test_a_late_decision_in_the_graph_equals_offline_and_keeps_each_frame_s_stam
     assert not np.array_equal(lagged["-1"][:n], lagged["0"][:n])  # the lag changed what is played
 
 
-def test_a_decision_lag_the_model_cannot_reach_stops_the_decoder(models):
+@pytest.mark.parametrize("arg,error", [
+    ("decision_lag:=3", r"parameter 'decision_lag': decision_lag=3 must be smaller than window=3"),  # hmm_decoder
+    ("junction_tau:=-2", r"parameter 'junction_tau': -2.0 is not a time constant >= 0 s"),  # blender
+])
+def test_a_decoding_parameter_the_model_cannot_take_stops_its_node_with_the_reason(models, arg, error):
     g = private_graph()
-    run = Launch(g, "launch/sim.yaml", f"models:={models}", "viz:=false", "truth:=false", "decision_lag:=3")
+    run = Launch(g, "launch/sim.yaml", f"models:={models}", "viz:=false", "truth:=false", arg)
     try:
-        run.expect(r"parameter 'decision_lag': decision_lag=3 must be smaller than window=3", timeout=60)
+        run.expect(error, timeout=60)
     finally:
         run.stop()
+
+
+def test_the_blender_s_spring_junction_in_the_graph_equals_offline(lockstep_run, models):
+    """blender's junction_tau parameter through the real processes: the poses are offline's with the model's
+    junction_tau set to it, and differ from the model's own (linear) junction."""
+    from sparsemocap.model import load_model
+
+    poses, t0, _, _ = run_lockstep(models, "false", "junction_tau:=0.06")
+    motion = sim.hold_after(sim.load_trial("02_02"), HOLD_S, DURATION_S)
+    samples = sim.device_samples(motion, seed=2)
+    rec = {s: (t0 + np.round(v.times * 1e9).astype(np.int64), v.accel, v.gyro) for s, v in samples.items()}
+    _, frames = stream.frames_from_samples(rec, list(samples))
+    model = load_model(models / "ours.smc")
+    assert model.junction_tau is None  # the fixture's model joins linearly: the parameter is what changes it
+    rot_off, root_off = model.set_params(junction_tau=0.06).reconstruct(frames)
+    rot = np.stack([pose_arrays(p)[0] for p in poses])
+    np.testing.assert_array_equal(rot, rot_off[:len(rot)])
+    np.testing.assert_array_equal(np.stack([pose_arrays(p)[1] for p in poses]), root_off[:len(rot)])
+    own = np.stack([pose_arrays(p)[0] for p in lockstep_run[0]])
+    n = min(len(own), len(rot))
+    assert not np.array_equal(own[:n], rot[:n])
 
 
 def test_stopped_subject_holds_the_pose(lockstep_run):
