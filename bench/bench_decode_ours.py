@@ -105,6 +105,8 @@ mixed_params = {**{k: v for k, v in mixed_cfg.items() if not isinstance(v, list)
                 "transition_frames": 8}
 chosen = {"aligned: new, as chosen (config/train.yaml)": params} if dropped else {}
 chosen["aligned: new, mixed model's choice (feature-filter-lag, tau 1 s, junction 8, lag 1)"] = mixed_params
+# the spring junction (offered, not chosen; docs/results.md): its per-step cost beside the linear one
+chosen["aligned: new, as chosen with the spring junction (junction_tau 0.06 s)"] = {**params, "junction_tau": 0.06}
 
 
 def run_pass(model):

@@ -39,8 +39,8 @@ from sklearn.preprocessing import PolynomialFeatures
 
 from ..motion import quat
 from ._base import BaseEstimator, Integral, Interval, Real, StrOptions, check_is_fitted
-from .blend import (AlignedBlender, Blender, PlaybackClock, TakeFrames, WindowFeatures, junction_tau_frames, path_frames,
-                    root_motion)
+from .blend import (AlignedBlender, Blender, PlaybackClock, TakeFrames, WindowFeatures, junction_tau_frames,
+                    path_frames, root_motion)
 from .clips import Clips, make_clips
 from .cluster import ClipKMeans, ClusterLDA
 from .heading import YawRateTracker, site_weights

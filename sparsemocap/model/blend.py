@@ -70,8 +70,9 @@ import numpy as np
 from ..motion import quat
 from .graph import transition_offset_weights
 
-__all__ = ["Blender", "spring_offsets", "junction_tau_frames", "root_motion", "AlignedBlender", "PlaybackClock", "TakeFrames", "phase_offsets",
-           "fractional_nearest", "path_frames", "WindowFeatures", "nearest_on_polylines"]
+__all__ = ["Blender", "spring_offsets", "junction_tau_frames", "root_motion", "AlignedBlender", "PlaybackClock",
+           "TakeFrames", "phase_offsets", "fractional_nearest", "path_frames", "WindowFeatures", "nearest_on_polylines"]
+
 
 def spring_offsets(offset: np.ndarray, velocity: np.ndarray, tau: float, n_frames: int) -> np.ndarray:
     """A critically damped spring's offsets at frames 1 … n_frames (the junction's inertialization).
@@ -102,7 +103,7 @@ def junction_tau_frames(method) -> float | None:
 
 
 def _angular_step(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Rotation vector (rad) of b·a⁻¹: the per-joint angular velocity from pose a to pose b, in the offsets' frame."""
+    """Rotation vector (rad) of b·a⁻¹: each joint's angular step from pose a to pose b, in the offsets' frame."""
     return quat.to_rotvec(quat.mul(b, quat.conj(a)))
 
 

@@ -43,7 +43,7 @@ def _angles(rotations):
 
 
 def _junction(junction_tau, omega_a=0.02, omega_b=0.08):
-    """Play clip 0 (speed ω_a), then clips 1, 2, … that continue one motion of speed ω_b from the pose shown last."""
+    """Clip 0 (speed ω_a), then clips 1, 2, … continuing one motion of speed ω_b from the pose shown last."""
     end_a = omega_a * (D - 1)  # the last frame clip 0 plays
     c = end_a - omega_b * (D - HOP - 1)  # clip 1's frame before its played ones is that pose: no pose offset
 
