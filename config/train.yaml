@@ -34,7 +34,8 @@ model:
   single_path_radius: 1.0  # the best path plays alone within this many median template spacings (null: eq. 23 always)
   transition_frames: 8     # frames over which each junction's pose offset decays (thesis-style default 4)
   junction_tau: null       # s; a number makes each junction a spring matching pose and speed instead (smoother:
-                           # 0.06 halves baseball's jitter for ~1 % RMS; offered, not chosen: docs/results.md)
+                           # 0.06 cuts baseball's jitter by 44 % for 0.7 % RMS, up to 4 % on other motions;
+                           # offered, not chosen: docs/results.md)
   decision_lag: 1          # play each observation's clips one observation late, read off the next one's paths
                            # (one hop, 83 ms, more latency live; 0: at once, the thesis)
 
