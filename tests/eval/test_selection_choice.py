@@ -212,3 +212,17 @@ def test_docstring_examples_hold():
     from sparsemocap.eval import protocol
 
     assert doctest.testmod(protocol).failed == 0
+
+
+@pytest.mark.parametrize("params,thesis", [
+    ({"k": 1}, True),
+    ({"k": 1, "transition_frames": 4}, True),  # the estimators' default junction, written out
+    ({"k": 1, "transition_frames": 8}, False),
+    ({"k": 1, "junction_tau": 0.06}, False),  # the spring junction is an add-on too
+    ({"k": 1, "heading_tau": 0.1}, False),
+    ({"k": 1, "playback": "aligned"}, False),
+])
+def test_thesis_form_is_the_method_without_any_add_on(params, thesis):
+    from sparsemocap.eval.protocol import thesis_form
+
+    assert thesis_form(params) is thesis
