@@ -10,6 +10,7 @@ launch:
 - arg: {name: yaw, default: "0.0", description: "scene yaw, rad"}
 - arg: {name: exit_idle_s, default: "0.0", description: "the visualiser exits after this long without poses (0: never)"}
 - arg: {name: compose, default: "false", description: "the decoding chain in one process (true) or one process per node"}
+- arg: {name: junction_tau, default: "-1", description: "how observations' frames join, for ours and the baselines alike: -1 each model's own, 0 a linear junction, > 0 a spring of that time constant, s (smoother)"}
 - include:
     file: "$(dirname)/sim.yaml"
     arg:
@@ -26,3 +27,4 @@ launch:
     - {name: yaw, value: "$(var yaw)"}
     - {name: exit_idle_s, value: "$(var exit_idle_s)"}
     - {name: compose, value: "$(var compose)"}
+    - {name: junction_tau, value: "$(var junction_tau)"}

@@ -17,7 +17,7 @@ launch:
 # compose:=false runs each node as its own process (the design's independent processes, the
 # default); true loads all three into one container, which the supervisor respawns as a whole.
 - arg: {name: decision_lag, default: "-1", description: "observations hmm_decoder's decisions wait for: -1 the model's own (sparsemocap train's default: 1, one hop later and a little more accurate), 0 at once"}
-- arg: {name: junction_tau, default: "-1", description: "how observations' frames join: -1 the model's own, 0 a linear junction, > 0 a spring of that time constant, s (smoother)"}
+- arg: {name: junction_tau, default: "-1", description: "how observations' frames join, for ours and the baselines: -1 each model's own, 0 a linear junction, > 0 a spring of that time constant, s (smoother)"}
 - arg: {name: decode_prefix, default: "", description: "command the decoding process(es) run through, e.g. 'chrt -f 10' (real-time priority, where permitted)"}
 - container:
     name: decoding
@@ -34,10 +34,14 @@ launch:
        param: [{name: model, value: "$(var model)"}, {name: junction_tau, value: $(var junction_tau)}]}
 - group:
   - node: {pkg: sparsemocap, exec: baseline_decoder, name: knn_decoder, respawn: $(var respawn), if: $(var baselines),
-           param: [{name: method, value: knn}, {name: model, value: "$(var knn_model)"}]}
+           param: [{name: method, value: knn}, {name: model, value: "$(var knn_model)"},
+                   {name: junction_tau, value: $(var junction_tau)}]}
   - node: {pkg: sparsemocap, exec: baseline_decoder, name: pca_decoder, respawn: $(var respawn), if: $(var baselines),
-           param: [{name: method, value: pca}, {name: model, value: "$(var pca_model)"}]}
+           param: [{name: method, value: pca}, {name: model, value: "$(var pca_model)"},
+                   {name: junction_tau, value: $(var junction_tau)}]}
   - node: {pkg: sparsemocap, exec: baseline_decoder, name: lda_decoder, respawn: $(var respawn), if: $(var baselines),
-           param: [{name: method, value: lda}, {name: model, value: "$(var lda_model)"}]}
+           param: [{name: method, value: lda}, {name: model, value: "$(var lda_model)"},
+                   {name: junction_tau, value: $(var junction_tau)}]}
   - node: {pkg: sparsemocap, exec: baseline_decoder, name: polynomial_decoder, respawn: $(var respawn), if: $(var baselines),
-           param: [{name: method, value: polynomial}, {name: model, value: "$(var polynomial_model)"}]}
+           param: [{name: method, value: polynomial}, {name: model, value: "$(var polynomial_model)"},
+                   {name: junction_tau, value: $(var junction_tau)}]}

@@ -15,7 +15,7 @@ launch:
 - arg: {name: baselines, default: "false", description: "also run the four baseline decoders"}
 - arg: {name: compose, default: "false", description: "the decoding chain in one process (true) or one process per node"}
 - arg: {name: decision_lag, default: "-1", description: "observations hmm_decoder's decisions wait for: -1 the model's own (sparsemocap train's default: 1, one hop later and a little more accurate), 0 at once"}
-- arg: {name: junction_tau, default: "-1", description: "how observations' frames join: -1 the model's own, 0 a linear junction, > 0 a spring of that time constant, s (smoother)"}
+- arg: {name: junction_tau, default: "-1", description: "how observations' frames join, for ours and the baselines: -1 each model's own, 0 a linear junction, > 0 a spring of that time constant, s (smoother)"}
 - arg: {name: viz, default: "true", description: "start a visualiser"}
 - arg: {name: player, default: "true", description: "start the player (false: play from another terminal once the graph is up)"}
 - arg: {name: video, default: "", description: "visualiser MP4 output ('' = none)"}

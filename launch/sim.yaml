@@ -13,7 +13,7 @@ launch:
 - arg: {name: baselines, default: "false", description: "also run the four baseline decoders"}
 - arg: {name: compose, default: "false", description: "the decoding chain in one process (true) or one process per node"}
 - arg: {name: decision_lag, default: "-1", description: "observations hmm_decoder's decisions wait for: -1 the model's own (sparsemocap train's default: 1, one hop later and a little more accurate), 0 at once"}
-- arg: {name: junction_tau, default: "-1", description: "how observations' frames join: -1 the model's own, 0 a linear junction, > 0 a spring of that time constant, s (smoother)"}
+- arg: {name: junction_tau, default: "-1", description: "how observations' frames join, for ours and the baselines: -1 each model's own, 0 a linear junction, > 0 a spring of that time constant, s (smoother)"}
 - arg: {name: decode_prefix, default: "", description: "command the decoding process(es) run through, e.g. 'chrt -f 10'"}
 - arg: {name: truth, default: "true", description: "publish the trial as truth/pose"}
 - arg: {name: truth_offset_s, default: "0.0", description: "sources without sim/start: trial start after the first sample (virtual_wiimote: its rest_s, 3.0)"}

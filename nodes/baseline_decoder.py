@@ -10,6 +10,8 @@ model : str (required)
     the methods file of ``sparsemocap train`` (its ``method`` entry is used).
 method : str, default "knn"
     One of knn, pca, lda, polynomial; must match the artifact; names the output topic.
+junction_tau : float, default -1
+    As the blender's: s, -1 the artifact's own junction, 0 linear, > 0 a spring.
 
 Topics: subscribes ``window`` (sparsemocap_msgs/SensorWindow from the feature extractor);
 publishes ``<method>/pose`` (sparsemocap_msgs/SkeletonPose).
@@ -21,7 +23,7 @@ import numpy as np
 
 from sparsemocap.graph.node import Node
 from sparsemocap.graph.params import ParameterError
-from sparsemocap.nodes.blender import frame_stamps
+from sparsemocap.nodes.blender import declare_junction, frame_stamps
 from sparsemocap.nodes.feature_extractor import load_node_model
 from sparsemocap.pipeline.messages import SensorWindow, SkeletonPose, pose_messages, stamp_of
 from sparsemocap.pipeline.realtime import settle_gc
@@ -43,6 +45,7 @@ class BaselineDecoder(Node):
         if type(model).__name__ != METHODS[self.method]:
             raise ParameterError(f"node '{self.get_fully_qualified_name()}': parameter 'model' holds a "
                                  f"{type(model).__name__}, method {self.method!r} needs a {METHODS[self.method]}")
+        declare_junction(self, model)
         self.decoder = model.decoder()
         self.decoder.reset()
         self.parents, self.offsets = model_skeleton(model)

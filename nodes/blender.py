@@ -33,7 +33,7 @@ from sparsemocap.pipeline.messages import DecodedPaths, SkeletonPose, pose_messa
 from sparsemocap.pipeline.realtime import settle_gc
 from sparsemocap.pipeline.stages import PoseBlender
 
-__all__ = ["BlenderNode", "frame_stamps"]
+__all__ = ["BlenderNode", "frame_stamps", "declare_junction"]
 
 
 def frame_stamps(last_ns: int, n: int, rate: float) -> np.ndarray:
@@ -42,17 +42,26 @@ def frame_stamps(last_ns: int, n: int, rate: float) -> np.ndarray:
     return int(last_ns) - np.round(back * 1e9).astype(np.int64)
 
 
+def declare_junction(node: Node, model) -> None:
+    """Declare ``node``'s ``junction_tau`` parameter (s) and set it on ``model``, unless it is -1 (the model's own).
+
+    0 is the linear junction, a positive value a spring of that time constant; anything else is refused.
+    """
+    tau = node.declare_parameter("junction_tau", -1.0, "s: the junction's spring (-1: the model's, 0: linear)")
+    if tau == -1:
+        return
+    if not tau >= 0:  # NaN too
+        raise ParameterError(f"node '{node.get_fully_qualified_name()}': parameter 'junction_tau': {tau} "
+                             "is not a time constant >= 0 s (0: the linear junction; or -1: the model's own)")
+    model.set_params(junction_tau=tau or None)
+
+
 class BlenderNode(Node):
     def __init__(self, options=None):
         super().__init__("blender", options=options)
         model = load_node_model(self)
         self.method = self.declare_parameter("method", "ours", "method name written into each pose")
-        junction = self.declare_parameter("junction_tau", -1.0, "s: the junction's spring (-1: the model's, 0: linear)")
-        if junction != -1:
-            if not junction >= 0:  # NaN too
-                raise ParameterError(f"node '{self.get_fully_qualified_name()}': parameter 'junction_tau': {junction} "
-                                     "is not a time constant >= 0 s (0: the linear junction; or -1: the model's own)")
-            model.set_params(junction_tau=junction or None)
+        declare_junction(self, model)
         self.blender = PoseBlender(model)
         self.rate = float(model.clips_.fps)
         self.take_names = list(model.clips_.take_names)

@@ -35,6 +35,15 @@ def test_compare_runs_truth_ours_and_four_baselines():
     assert methods == {m: f"/m/{m}.smc" for m in ("knn", "pca", "lda", "polynomial")}
 
 
+def test_the_junction_argument_reaches_ours_and_every_baseline_alike():
+    _, plan = _names("compare.yaml", models="/m", junction_tau="0.06")
+    nodes = {p.fqn: p.params for p in plan.processes if p.kind == "node"}
+    assert {fqn: nodes[fqn]["junction_tau"] for fqn in BASELINES | {"/blender"}} == \
+        {fqn: 0.06 for fqn in BASELINES | {"/blender"}}
+    _, plan = _names("compare.yaml", models="/m")  # default: every model's own junction
+    assert {p.params["junction_tau"] for p in plan.processes if p.kind == "node" and p.fqn in BASELINES} == {-1}
+
+
 @pytest.mark.parametrize("file,args,expect", [
     ("pipeline.yaml", {"models": "/m"}, DECODE | {"/visualiser", "/right_wrist/wiimote_driver"}),
     ("playback.yaml", {"models": "/m", "bag": "/b.mcap"}, DECODE | {"/visualiser", "player"}),
