@@ -39,8 +39,8 @@ from sklearn.preprocessing import PolynomialFeatures
 
 from ..motion import quat
 from ._base import BaseEstimator, Integral, Interval, Real, StrOptions, check_is_fitted
-from .blend import (AlignedBlender, Blender, PlaybackClock, TakeFrames, WindowFeatures, junction_tau_frames,
-                    path_frames, root_motion)
+from .blend import (AlignedBlender, Blender, PlaybackClock, TakeFrames, WindowFeatures, path_frames,
+                    root_motion, time_in_frames)
 from .clips import Clips, make_clips
 from .cluster import ClipKMeans, ClusterLDA
 from .heading import YawRateTracker, site_weights
@@ -84,12 +84,6 @@ class _SensedHeading:
         return None if self.heading is None else self.heading.dheading(window, n_new)
 
 
-def _tau_frames(method) -> float | None:
-    """``heading_tau`` (s) in frames of the method's clips, None when unset."""
-    tau = getattr(method, "heading_tau", None)
-    return None if tau is None else tau * method.clips_.fps
-
-
 class _ClipDecoder(_SensedHeading):
     """Stream decoder for a method that picks (clips, weights) per window, best clip first.
 
@@ -100,14 +94,14 @@ class _ClipDecoder(_SensedHeading):
     def __init__(self, method):
         self.method = method
         c = method.clips_
-        tau = _tau_frames(method)
+        tau = time_in_frames(method, "heading_tau")
         self.clock = None
         if getattr(method, "playback", "clip") == "aligned":  # artifacts from before the option play clips
             self.blender = AlignedBlender(c.rotations, c.root_translation, method.hop_, method.transition_frames, tau,
                                           take=c.take, start=c.start,
                                           take_rotations=TakeFrames(c.rotations, c.take, c.start),
                                           take_root=TakeFrames(c.root_translation, c.take, c.start),
-                                          junction_tau=junction_tau_frames(method))
+                                          junction_tau=time_in_frames(method, "junction_tau"))
             self.clock = PlaybackClock(method.length, method.hop_)
             self._take_sensors = TakeFrames(c.sensors, c.take, c.start)
             # the candidates' features once per decoder (KNN's raw windows: none to precompute)
@@ -115,7 +109,7 @@ class _ClipDecoder(_SensedHeading):
                                                    None if method._align_raw else method._alignment_features)
         else:
             self.blender = Blender(c.rotations, c.root_translation, method.hop_, method.transition_frames, tau,
-                                   junction_tau_frames(method))
+                                   time_in_frames(method, "junction_tau"))
         self._init_heading(method)
 
     def reset(self):
@@ -329,7 +323,8 @@ class _PolyDecoder(_SensedHeading):
         D = method.length
         # the blender only integrates here; its clip tables are unused
         self.blender = Blender(np.tile(quat.identity((1, D, J)), (1, 1, 1, 1)), np.zeros((1, D, 3)),
-                               method.hop_, method.transition_frames, _tau_frames(method), junction_tau_frames(method))
+                               method.hop_, method.transition_frames, time_in_frames(method, "heading_tau"),
+                               time_in_frames(method, "junction_tau"))
         self._init_heading(method)
 
     def reset(self):

@@ -70,7 +70,7 @@ import numpy as np
 from ..motion import quat
 from .graph import transition_offset_weights
 
-__all__ = ["Blender", "spring_offsets", "junction_tau_frames", "root_motion", "AlignedBlender", "PlaybackClock",
+__all__ = ["Blender", "spring_offsets", "time_in_frames", "root_motion", "AlignedBlender", "PlaybackClock",
            "TakeFrames", "phase_offsets", "fractional_nearest", "path_frames", "WindowFeatures", "nearest_on_polylines"]
 
 
@@ -96,9 +96,12 @@ def spring_offsets(offset: np.ndarray, velocity: np.ndarray, tau: float, n_frame
     return (x0 + (v0 + x0 / tau) * t) * np.exp(-t / tau)
 
 
-def junction_tau_frames(method) -> float | None:
-    """A fitted method's ``junction_tau`` (s) in frames of its clips; None when unset (artifacts from before it)."""
-    tau = getattr(method, "junction_tau", None)
+def time_in_frames(method, name: str) -> float | None:
+    """A fitted method's time constant ``name`` (s; ``heading_tau``, ``junction_tau``) in frames of its clips.
+
+    None when unset, or absent (an artifact from before the parameter).
+    """
+    tau = getattr(method, name, None)
     return None if tau is None else tau * method.clips_.fps
 
 

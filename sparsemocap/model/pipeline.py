@@ -15,7 +15,7 @@ from collections import deque
 import numpy as np
 
 from ._base import BaseEstimator, Integral, Interval, Real, StrOptions, check_is_fitted
-from .blend import AlignedBlender, Blender, PlaybackClock, TakeFrames, WindowFeatures, junction_tau_frames, path_frames
+from .blend import AlignedBlender, Blender, PlaybackClock, TakeFrames, WindowFeatures, path_frames, time_in_frames
 from .category import CategoryDetector, CategoryFilter, FeatureCategoryVote, limb_variation, switch_probability
 from .clips import Clips, Take, make_clips, sensor_windows
 from .cluster import ClipKMeans, ClusterLDA
@@ -518,8 +518,7 @@ class ReconstructionModel(BaseEstimator):
         """A fresh :class:`Blender` whose clip ids are graph states (as in ``DecodedPaths``)."""
         check_is_fitted(self)
         nodes = self.graph_.nodes_
-        tau = None if self.heading_tau is None else self.heading_tau * self.clips_.fps
-        junction = junction_tau_frames(self)
+        tau, junction = time_in_frames(self, "heading_tau"), time_in_frames(self, "junction_tau")
         c = self.clips_
         if getattr(self, "playback", "clip") == "aligned":
             return AlignedBlender(c.rotations[nodes], c.root_translation[nodes], self.hop_, self.transition_frames, tau,

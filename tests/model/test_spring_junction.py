@@ -87,10 +87,11 @@ def test_a_held_pose_is_left_at_rest():
     # resuming from a hold starts from rest: the velocity to match is zero, not the speed before the stop
     after = _angles(b.step([1], [1.0])[0])
     first_step = after[0] - held[-1]
-    x0 = (0.05 * (D - 1)) - (0.05 * (D - HOP - 1) + 0.3)  # pose offset
+    tau = 2.0
+    x0 = (0.05 * (D - 1)) - (0.05 * (D - HOP - 1) + 0.3)  # pose offset to the held pose
     v0 = 0.0 - 0.05  # rest − the new clip's speed
-    assert first_step == pytest.approx(0.05 + spring_offsets(np.array([x0]), np.array([v0]), 2.0, 1)[0, 0] - x0,
-                                       abs=1e-9)
+    x1 = (x0 + (v0 + x0 / tau)) * np.exp(-1 / tau)  # the critically damped solution at t = 1
+    assert first_step == pytest.approx(0.05 + x1 - x0, abs=1e-9)
 
 
 @pytest.mark.parametrize("estimator", [ReconstructionModel, KNNBaseline, PolynomialBaseline])
