@@ -2,7 +2,7 @@
 
 Layout::
 
-    meta.json          {"format": "sparsemocap-model", "version": 4, "model": <tree>,
+    meta.json          {"format": "sparsemocap-model", "version": 5, "model": <tree>,
                         "provenance": {...}, "created": "...", "library": "..."}
     arrays/<key>.npy   every array of the tree, loaded with allow_pickle=False
 
@@ -22,7 +22,11 @@ and -2 files load with their defaults (clip playback, no filter), and code that
 predates them refuses a version-3 file by its version. 4 adds ``transition_jump``
 (paths that may leave the action graph) and ``single_path_radius`` (the gated
 blend); files of versions 1–3 load with both off (None), and older code refuses a
-version-4 file by its version.
+version-4 file by its version. 5 adds ``decision_lag`` (ours: decisions one or two
+observations late) and ``junction_tau`` (ours and every baseline: the spring
+junction); files of versions 1–4 load with both off (0 and None: each decision played
+as it is made, the linear junction), and older code refuses a version-5 file by its
+version instead of by "params do not match".
 """
 
 from __future__ import annotations
@@ -43,8 +47,8 @@ from .clips import Clips
 __all__ = ["save_model", "load_model", "ArtifactError", "FORMAT", "VERSION"]
 
 FORMAT = "sparsemocap-model"
-VERSION = 4
-READABLE_VERSIONS = (1, 2, 3, 4)
+VERSION = 5
+READABLE_VERSIONS = (1, 2, 3, 4, 5)
 
 _REGISTRY = {
     cls.__name__: cls

@@ -311,7 +311,8 @@ class Blender:
         positions[:, 1] = height
         emit_from = 0 if (first and prefix) else 1
         self._pos, self._heading = positions[-1].copy(), float(heads[-1])
-        self._before_last = pose[-2].copy() if len(pose) > 1 else self._last
+        if self.junction_tau is not None:  # only the spring matches the output's speed
+            self._before_last = pose[-2].copy() if len(pose) > 1 else self._last
         self._last = pose[-1].copy()  # root as rest rotation, before the heading is put on below
         self._last_root = positions[-1].copy()
         pose[:, 0] = quat.mul_yaw(yaw_q, pose[:, 0])
@@ -381,7 +382,8 @@ class Blender:
         if self._last is None:
             raise RuntimeError("hold() before any step(): there is no pose to hold")
         k = self.hop if n_frames is None else n_frames
-        self._before_last = self._last.copy()  # the held pose does not move
+        if self.junction_tau is not None:
+            self._before_last = self._last.copy()  # the held pose does not move
         return np.repeat(self._last_rot[None], k, 0), np.repeat(self._last_root[None], k, 0)
 
 

@@ -44,9 +44,10 @@ OURS = ("model", "__dict__", "ours")
 
 DAMAGE = {
     "meta is a list": (lambda m: [m], r"'meta.json' must be a JSON object, got a list"),
-    "version a string": (_set(("version",), "4"), r"version '4' \(a str, not an integer\), expected 1, 2, 3 or 4"),
+    "version a string": (_set(("version",), "5"), r"version '5' \(a str, not an integer\), expected 1, 2, 3, 4 or 5"),
     "version a bool": (_set(("version",), True), r"version True \(a bool, not an integer\)"),
-    "version a float": (_set(("version",), 4.0), r"version 4\.0 \(a float, not an integer\)"),
+    "version a float": (_set(("version",), 5.0), r"version 5\.0 \(a float, not an integer\)"),
+    "version from newer code": (_set(("version",), 6), r"version 6, expected 1, 2, 3, 4 or 5"),
     "provenance a list": (_set(("provenance",), []), r"'provenance' must be a JSON object, got a list"),
     "rate a word": (_set(("provenance", "rate"), "fast"), r"provenance\.rate must be a finite number of Hz > 0, got 'fast'"),
     "rate zero": (_set(("provenance", "rate"), 0), r"provenance\.rate must be .*got 0"),

@@ -1,3 +1,4 @@
+import copy
 import json
 import zipfile
 
@@ -99,7 +100,7 @@ def test_artifact_refuses_bad_files(tmp_path, takes):
     good = save_model(tmp_path / "good.smc", KNNBaseline().fit(takes))
     old = tmp_path / "old.smc"
     _rewrite(good, old, edit_meta=lambda m: m.update(version=0))
-    with pytest.raises(ArtifactError, match="version 0, expected 1, 2, 3 or 4"):
+    with pytest.raises(ArtifactError, match="version 0, expected 1, 2, 3, 4 or 5"):
         load_model(old)
     missing = tmp_path / "missing.smc"
     _rewrite(good, missing, drop="arrays/model.X_.npy")
@@ -249,19 +250,44 @@ def test_artifact_of_version_1_still_loads(tmp_path, takes):
         np.testing.assert_array_equal(a, b)
 
 
+def test_artifact_of_version_4_loads_with_the_lag_and_the_spring_off(tmp_path, takes):
+    # a version-4 file (before decision_lag and junction_tau) decodes each decision as made, with the linear junction
+    ours = ReconstructionModel(start="uniform", emission="feature", decision_lag=1, junction_tau=0.06).fit(takes)
+    knn = KNNBaseline(k=1, junction_tau=0.06).fit(takes)
+    v5 = save_model(tmp_path / "v5.smc", {"ours": ours, "knn": knn})
+
+    def as_v4(meta):
+        assert meta["version"] == 5
+        meta["version"] = 4
+        meta["model"]["__dict__"]["ours"]["params"]["__dict__"].pop("decision_lag")
+        for name in ("ours", "knn"):
+            meta["model"]["__dict__"][name]["params"]["__dict__"].pop("junction_tau")
+
+    v4 = tmp_path / "v4.smc"
+    _rewrite(v5, v4, edit_meta=as_v4)
+    back = load_model(v4)
+    assert back["ours"].decision_lag == 0 and back["ours"].junction_tau is None and back["knn"].junction_tau is None
+    s = takes[0].sensors[:60]
+    for name, fitted in (("ours", ours), ("knn", knn)):
+        off = copy.copy(fitted).set_params(junction_tau=None, **({"decision_lag": 0} if name == "ours" else {}))
+        assert not np.array_equal(fitted.reconstruct(s)[0], off.reconstruct(s)[0])  # the two settings differ here
+        for a, b in zip(off.reconstruct(s), back[name].reconstruct(s)):
+            np.testing.assert_array_equal(a, b)
+
+
 def test_artifact_of_version_3_loads_with_jumps_and_the_gate_off(tmp_path, takes):
     # a version-3 file (before transition_jump and single_path_radius) decodes as the edges-only, ungated model
     m = ReconstructionModel(start="uniform", emission="feature").fit(takes)
-    v4 = save_model(tmp_path / "v4.smc", m)
+    v5 = save_model(tmp_path / "v5.smc", m)
 
     def as_v3(meta):
-        assert meta["version"] == 4
+        assert meta["version"] == 5
         meta["version"] = 3
-        for k in ("transition_jump", "single_path_radius"):
+        for k in ("transition_jump", "single_path_radius", "decision_lag", "junction_tau"):
             meta["model"]["params"]["__dict__"].pop(k)
 
     v3 = tmp_path / "v3.smc"
-    _rewrite(v4, v3, edit_meta=as_v3)
+    _rewrite(v5, v3, edit_meta=as_v3)
     back = load_model(v3)
     assert back.transition_jump is None and back.single_path_radius is None
     s = takes[0].sensors[:60]
