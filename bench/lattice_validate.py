@@ -27,10 +27,8 @@ import numpy as np
 from sparsemocap.eval import metrics
 from sparsemocap.eval import protocol as P
 from sparsemocap.eval.config import load_eval_config
-from sparsemocap.eval.methods import reconstruct_canonical
 from sparsemocap.model.pipeline import run_stream
 from sparsemocap.motion import canonical_indices
-from sparsemocap.motion.retarget import canonical_rest
 
 from _study import ours_as_chosen, selection_arg, write_results
 
@@ -91,19 +89,6 @@ def overrides(model, take, canon_idx) -> tuple[int, int, list, list]:
     return n, k, played_err, nearest_err
 
 
-def validation_rms(params, train, folds, cfg) -> float:
-    """Mean over the folds of the mean validation RMS (cm), as the selection scores a candidate."""
-    skeleton = P._ref_skeleton(train)
-    rest = canonical_rest(skeleton)
-    errs = []
-    for tr, va in folds:
-        model = P._fit("ours", params, tr)
-        errs.append(np.mean([P.score(reconstruct_canonical(model, v.sensors, skeleton, cfg["rate"]).canonical,
-                                     v.canonical, rest, canonical_rest(v.truth.skeleton),
-                                     cfg["heading_alignment"])[cfg["selection"]["metric"]] for v in va]))
-    return float(np.mean(errs))
-
-
 def main(argv) -> int:
     chosen = selection_arg(argv, "lattice_validate.py")
     if chosen is None:
@@ -130,9 +115,13 @@ def main(argv) -> int:
             over.append(f"| {m['name']} | {P.fold_kind(va)} | {n} | " + (f"{k / n:.1%}" if n else "—") + " | "
                         + (f"{np.mean(pe):.3f} | {np.mean(ne):.3f} |" if k else "— | — |"))
             print(over[-1], flush=True)
-        ref = chosen[m["name"]]["reference_cm"]["ours"]
-        for lab, change in zip(labels, [{}] + [{k: v} for k, v in VARIATIONS]):
-            pooled[lab].append(validation_rms({**params, **change}, train, folds, cfg) / ref)
+        # scored as the selection scores a candidate (protocol._fold_errors: mean validation RMS per fold)
+        changes = [{}] + [{k: v} for k, v in VARIATIONS]
+        cands = [(lab, "ours", {**params, **change}) for lab, change in zip(labels, changes)]
+        err, _ = P._fold_errors(cands, folds, P._ref_skeleton(train), cfg["rate"], cfg["selection"]["metric"],
+                                lambda msg: print(msg, file=sys.stderr), m["name"], cfg["heading_alignment"])
+        for lab, e in zip(labels, err.mean(axis=1) / chosen[m["name"]]["reference_cm"]["ours"]):
+            pooled[lab].append(e)
         print(f"{m['name']}: lattice variations scored", file=sys.stderr, flush=True)
     table = ["", "## 2. Pooled validation score with one lattice parameter changed", "",
              "Mean over the six models of validation RMS / the model's mean-pose validation RMS (the pooled "

@@ -1,4 +1,4 @@
-"""The installed package carries every interface definition: each msgs/ folder of .msg files is listed in pyproject.toml."""
+"""The installed package carries every interface definition: each msgs/ folder of .msg files is in pyproject.toml."""
 
 import tomllib
 from pathlib import Path
